@@ -1,0 +1,21 @@
+"""The discrete DMP: configuration and batched operations on the Rust core."""
+
+from cvae_dmp.dynamics.config import DMPConfig
+from cvae_dmp.dynamics.ops import (
+    fit_weights,
+    forcing,
+    inverse_dynamics,
+    rollout,
+    step,
+    via_point_distance,
+)
+
+__all__ = [
+    "DMPConfig",
+    "fit_weights",
+    "forcing",
+    "inverse_dynamics",
+    "rollout",
+    "step",
+    "via_point_distance",
+]

@@ -1,0 +1,155 @@
+"""Checking and converting the array arguments of the public functions.
+
+Every public function accepts numpy arrays or torch tensors (float32 or float64), batched
+``(B, ...)`` or single (no batch axis). These helpers turn them into one kind and dtype,
+check their shapes against the configuration, and name the argument in every error.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any, Union
+
+import numpy as np
+import torch
+
+Array = Union[np.ndarray, torch.Tensor]
+
+FLOAT_DTYPES = {np.dtype(np.float32): torch.float32, np.dtype(np.float64): torch.float64}
+
+
+@dataclass(frozen=True)
+class Spec:
+    """An argument's name and its shape without the batch axis (``None``: any size)."""
+
+    name: str
+    shape: tuple[int | None, ...]
+
+
+@dataclass(frozen=True)
+class Prepared:
+    """Arguments of one call, converted to one kind and dtype, all with a batch axis."""
+
+    arrays: dict[str, Any]
+    batch: int
+    single: bool
+    use_torch: bool
+    dtype: np.dtype
+
+    def finish(self, result: Array) -> Array:
+        """Removes the batch axis again for a single-trajectory call."""
+        return result[0] if self.single else result
+
+
+def _dtype_of(name: str, value: Any) -> np.dtype:
+    if isinstance(value, torch.Tensor):
+        dtype = {v: k for k, v in FLOAT_DTYPES.items()}.get(value.dtype)
+        if dtype is None:
+            raise TypeError(f"{name}: expected a float32 or float64 tensor, got {value.dtype}")
+        return dtype
+    array = np.asarray(value)
+    if array.dtype not in FLOAT_DTYPES:
+        raise TypeError(f"{name}: expected a float32 or float64 array, got dtype {array.dtype}")
+    return array.dtype
+
+
+def _convert(name: str, value: Any, dtype: np.dtype, use_torch: bool) -> Array:
+    """``value`` as a ``dtype`` tensor (``use_torch``) or array.
+
+    Arrays and tensors must already be float32 or float64 (they are cast to ``dtype``);
+    Python numbers and sequences are read as ``dtype``.
+    """
+    if isinstance(value, (np.ndarray, torch.Tensor)):
+        _dtype_of(name, value)
+    else:
+        try:
+            value = np.asarray(value, dtype=dtype)
+        except (TypeError, ValueError):
+            raise TypeError(f"{name}: expected an array of real numbers, got {value!r}") from None
+    if isinstance(value, torch.Tensor):
+        return value.to(FLOAT_DTYPES[dtype]) if use_torch else value.detach().cpu().numpy()
+    array = value.astype(dtype, copy=False)
+    return torch.from_numpy(np.ascontiguousarray(array)) if use_torch else array
+
+
+def _check_trailing(spec: Spec, value: Array, expected: Sequence[int | None]) -> None:
+    actual = tuple(value.shape[value.ndim - len(expected) :])
+    if any(e is not None and a != e for a, e in zip(actual, expected)):
+        wanted = ", ".join("*" if e is None else str(e) for e in expected)
+        raise ValueError(
+            f"{spec.name}: expected trailing shape ({wanted}), got shape {tuple(value.shape)}"
+        )
+
+
+def prepare(main: Spec, main_value: Any, others: dict[Spec, Any]) -> Prepared:
+    """Converts and checks one call's arguments.
+
+    Parameters
+    ----------
+    main : Spec
+        The argument that sets the dtype and the batch size, e.g. ``force`` with shape
+        ``(L, d)``: it is either ``(B, L, d)`` or ``(L, d)`` (a single trajectory).
+    main_value : array or tensor
+    others : dict of Spec to array, tensor or None
+        Further arguments, each batched ``(B, ...)`` or unbatched (broadcast to the batch);
+        ``None`` stays ``None``.
+
+    Returns
+    -------
+    Prepared
+        The arrays by name, batched, of one kind (torch if any argument is a tensor) and the
+        dtype of the main argument.
+    """
+    values = [main_value, *others.values()]
+    use_torch = any(isinstance(v, torch.Tensor) for v in values)
+    if main_value is None:
+        raise TypeError(f"{main.name}: expected an array, got None")
+    if not isinstance(main_value, (np.ndarray, torch.Tensor)):
+        main_value = np.asarray(main_value, dtype=np.float64)
+    dtype = _dtype_of(main.name, main_value)
+    head = _convert(main.name, main_value, dtype, use_torch)
+    rank = len(main.shape)
+    if head.ndim not in (rank, rank + 1):
+        raise ValueError(
+            f"{main.name}: expected {rank + 1} dimensions (batched) or {rank}, "
+            f"got shape {tuple(head.shape)}"
+        )
+    single = head.ndim == rank
+    if single:
+        head = head[None]
+    _check_trailing(main, head, main.shape)
+    batch = int(head.shape[0])
+    arrays: dict[str, Any] = {main.name: head}
+    for spec, value in others.items():
+        if value is None:
+            arrays[spec.name] = None
+            continue
+        array = _convert(spec.name, value, dtype, use_torch)
+        rank = len(spec.shape)
+        if array.ndim == rank:
+            array = array.expand(batch, *array.shape) if use_torch else np.broadcast_to(
+                array, (batch, *array.shape)
+            )
+        elif array.ndim != rank + 1 or array.shape[0] != batch:
+            raise ValueError(
+                f"{spec.name}: expected shape ({batch}, ...) to match the batch of "
+                f"{main.name}, or no batch axis; got shape {tuple(array.shape)}"
+            )
+        _check_trailing(spec, array, spec.shape)
+        arrays[spec.name] = array
+    return Prepared(arrays, batch, single, use_torch, dtype)
+
+
+def to_numpy(value: Array | None) -> np.ndarray | None:
+    """A C-contiguous numpy view or copy of ``value`` (``None`` stays ``None``)."""
+    if value is None:
+        return None
+    if isinstance(value, torch.Tensor):
+        value = value.detach().cpu().numpy()
+    return np.ascontiguousarray(value)
+
+
+def to_tensor(value: np.ndarray, like: torch.Tensor) -> torch.Tensor:
+    """``value`` as a tensor on the device of ``like``."""
+    return torch.from_numpy(value).to(like.device)

@@ -1,0 +1,105 @@
+"""Torch autograd functions whose backward passes are the Rust adjoints."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import torch
+from torch.autograd.function import once_differentiable
+
+from cvae_dmp import _core
+from cvae_dmp.dynamics._arrays import to_numpy, to_tensor
+from cvae_dmp.dynamics.config import DMPConfig, core_config
+
+
+class Rollout(torch.autograd.Function):
+    """``rollout`` of force ``(B, L, d)`` from y0, goal, z0, scale ``(B, d)``."""
+
+    @staticmethod
+    def forward(
+        ctx: Any,
+        force: torch.Tensor,
+        y0: torch.Tensor,
+        goal: torch.Tensor,
+        z0: torch.Tensor | None,
+        scale: torch.Tensor | None,
+        config: DMPConfig,
+        with_z: bool,
+    ) -> Any:
+        ctx.config = config
+        ctx.has = (z0 is not None, scale is not None)
+        ctx.save_for_backward(force, scale)
+        out = _core.rollout(
+            core_config(config),
+            to_numpy(force),
+            to_numpy(y0),
+            to_numpy(goal),
+            to_numpy(z0),
+            to_numpy(scale),
+            with_z,
+        )
+        if with_z:
+            return to_tensor(out[0], force), to_tensor(out[1], force)
+        return to_tensor(out, force)
+
+    @staticmethod
+    @once_differentiable
+    def backward(ctx: Any, grad_y: torch.Tensor, grad_z: torch.Tensor | None = None) -> Any:
+        force, scale = ctx.saved_tensors
+        grads = _core.rollout_adjoint(
+            core_config(ctx.config),
+            to_numpy(force),
+            to_numpy(scale),
+            to_numpy(grad_y),
+            to_numpy(grad_z),
+        )
+        d_force, d_y0, d_z0, d_goal, d_scale = (to_tensor(g, force) for g in grads)
+        has_z0, has_scale = ctx.has
+        return (
+            d_force,
+            d_y0,
+            d_goal,
+            d_z0 if has_z0 else None,
+            d_scale if has_scale else None,
+            None,
+            None,
+        )
+
+
+class Forcing(torch.autograd.Function):
+    """``forcing`` of weights ``(B, d, N)`` for y0 and goal ``(B, d)``."""
+
+    @staticmethod
+    def forward(
+        ctx: Any, weights: torch.Tensor, y0: torch.Tensor, goal: torch.Tensor, config: DMPConfig
+    ) -> torch.Tensor:
+        ctx.config = config
+        ctx.save_for_backward(weights, y0, goal)
+        force = _core.forcing(core_config(config), *map(to_numpy, (weights, y0, goal)))
+        return to_tensor(force, weights)
+
+    @staticmethod
+    @once_differentiable
+    def backward(ctx: Any, grad_force: torch.Tensor) -> Any:
+        weights, y0, goal = ctx.saved_tensors
+        grads = _core.forcing_vjp(
+            core_config(ctx.config), *map(to_numpy, (weights, y0, goal, grad_force))
+        )
+        d_weights, d_y0, d_goal = (to_tensor(g, weights) for g in grads)
+        return d_weights, d_y0, d_goal, None
+
+
+class ViaPointDistance(torch.autograd.Function):
+    """Distances ``(B, M)`` from points ``(B, M, d)`` to trajectories ``y`` ``(B, L, d)``."""
+
+    @staticmethod
+    def forward(ctx: Any, y: torch.Tensor, points: torch.Tensor) -> torch.Tensor:
+        ctx.save_for_backward(y, points)
+        return to_tensor(_core.via_point_distance(to_numpy(y), to_numpy(points)), y)
+
+    @staticmethod
+    @once_differentiable
+    def backward(ctx: Any, grad: torch.Tensor) -> Any:
+        y, points = ctx.saved_tensors
+        d_y, d_points = _core.via_point_distance_vjp(*map(to_numpy, (y, points, grad)))
+        return to_tensor(d_y, y), to_tensor(d_points, y)

@@ -1,0 +1,132 @@
+"""The configuration of the discrete dynamical system (see ``docs/dynamics.md``)."""
+
+from __future__ import annotations
+
+import operator
+from dataclasses import dataclass, fields
+from functools import lru_cache
+from typing import Literal
+
+import numpy as np
+
+from cvae_dmp import _core
+
+Scaling = Literal["none", "paper", "similarity"]
+
+SCALINGS: tuple[str, ...] = ("none", "paper", "similarity")
+
+
+@dataclass(frozen=True)
+class DMPConfig:
+    """Parameters of the discrete DMP, validated at construction.
+
+    Parameters
+    ----------
+    n_dims : int
+        Dimensions ``d`` of a trajectory.
+    n_basis : int
+        Gaussian basis functions ``N`` (at least 2).
+    n_steps : int
+        Samples ``L`` of a trajectory (at least 2).
+    alpha_z : float
+        Spring gain of ``tau dz = alpha_z (beta_z (g - y) - z) + f``.
+    beta_z : float, optional
+        Damping factor; ``None`` gives ``alpha_z / 4`` (critically damped).
+    alpha_x : float
+        Decay of the phase ``x(t) = exp(-alpha_x t / tau)``; the default 4 leaves
+        ``x(T) = 0.018`` so the forcing fades by the end of the run.
+    tau : float
+        Time constant.
+    run_time : float
+        Duration ``T`` of the ``L`` samples, ``dt = T / (L - 1)``.
+    scaling : {"similarity", "paper", "none"}
+        Frame of the forcing term for a start and a goal. ``"similarity"`` (the default)
+        rotates and scales the demonstration's start-to-goal vector onto the new one, so a
+        new start and goal give the similarity transform of the learned shape, also where
+        ``g == y0`` in one dimension; ``"paper"`` is ``diag(g - y0)``; ``"none"`` the identity.
+
+    Raises
+    ------
+    TypeError, ValueError
+        Naming the field that is out of its domain.
+    """
+
+    n_dims: int = 2
+    n_basis: int = 50
+    n_steps: int = 100
+    alpha_z: float = 25.0
+    beta_z: float | None = None
+    alpha_x: float = 4.0
+    tau: float = 1.0
+    run_time: float = 1.0
+    scaling: Scaling = "similarity"
+
+    def __post_init__(self) -> None:
+        for name in ("n_dims", "n_basis", "n_steps"):
+            value = getattr(self, name)
+            if isinstance(value, bool):
+                raise TypeError(f"DMPConfig.{name} must be an integer, got {value!r}")
+            try:
+                object.__setattr__(self, name, operator.index(value))
+            except TypeError:
+                raise TypeError(f"DMPConfig.{name} must be an integer, got {value!r}") from None
+        if self.beta_z is None:
+            object.__setattr__(self, "beta_z", float(self.alpha_z) / 4.0)
+        for name in ("alpha_z", "beta_z", "alpha_x", "tau", "run_time"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float, np.floating)):
+                raise TypeError(f"DMPConfig.{name} must be a real number, got {value!r}")
+            object.__setattr__(self, name, float(value))
+        if self.scaling not in SCALINGS:
+            raise ValueError(
+                f"DMPConfig.scaling must be one of {SCALINGS}, got {self.scaling!r}"
+            )
+        core_config(self)
+
+    @property
+    def dt(self) -> float:
+        """Sample interval ``run_time / (n_steps - 1)``."""
+        return self.run_time / (self.n_steps - 1)
+
+    @property
+    def phase(self) -> np.ndarray:
+        """The phase at the sample times, ``ndarray, shape (L,)``."""
+        return _core.phase(core_config(self))
+
+    @property
+    def basis(self) -> np.ndarray:
+        """Normalised basis ``psi_i(x_k) / sum_j psi_j(x_k)``, ``ndarray, shape (L, N)``."""
+        return _core.basis(core_config(self))
+
+    @property
+    def centres(self) -> np.ndarray:
+        """Basis centres in phase, ``ndarray, shape (N,)``."""
+        return _core.basis_parameters(core_config(self))[0]
+
+    @property
+    def widths(self) -> np.ndarray:
+        """Basis widths ``h_i``, ``ndarray, shape (N,)``."""
+        return _core.basis_parameters(core_config(self))[1]
+
+    def to_dict(self) -> dict[str, int | float | str]:
+        """The fields as a plain dictionary (for saving)."""
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+
+@lru_cache(maxsize=64)
+def core_config(config: DMPConfig) -> _core.Config:
+    """The validated Rust-side configuration of ``config``."""
+    try:
+        return _core.Config(
+            config.n_dims,
+            config.n_basis,
+            config.n_steps,
+            config.alpha_z,
+            config.beta_z,
+            config.alpha_x,
+            config.tau,
+            config.run_time,
+            config.scaling,
+        )
+    except ValueError as err:
+        raise ValueError(f"DMPConfig: {err}") from None

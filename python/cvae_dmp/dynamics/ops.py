@@ -1,0 +1,289 @@
+"""The public functions of the dynamical system: batched, numpy or torch, f32 or f64.
+
+Shapes use ``B`` trajectories, ``L = config.n_steps`` samples, ``d = config.n_dims``
+dimensions and ``N = config.n_basis`` basis functions. Each function also takes a single
+trajectory (no batch axis) and then returns results without the batch axis. Torch inputs
+give torch outputs; ``rollout``, ``forcing`` and ``via_point_distance`` are differentiable,
+their backward passes being the exact adjoints computed in Rust.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+from cvae_dmp import _core
+from cvae_dmp.dynamics._arrays import Array, Spec, prepare, to_numpy
+from cvae_dmp.dynamics._autograd import Forcing, Rollout, ViaPointDistance
+from cvae_dmp.dynamics.config import DMPConfig, core_config
+
+__all__ = [
+    "fit_weights",
+    "forcing",
+    "inverse_dynamics",
+    "rollout",
+    "step",
+    "via_point_distance",
+]
+
+
+def _check_config(config: object) -> DMPConfig:
+    if not isinstance(config, DMPConfig):
+        raise TypeError(f"config: expected a DMPConfig, got {type(config).__name__}")
+    return config
+
+
+def _row(config: DMPConfig, name: str) -> Spec:
+    return Spec(name, (config.n_dims,))
+
+
+def _trajectory(config: DMPConfig, name: str) -> Spec:
+    return Spec(name, (config.n_steps, config.n_dims))
+
+
+def rollout(
+    force: Array,
+    y0: Array,
+    goal: Array,
+    config: DMPConfig,
+    z0: Array | None = None,
+    scale: Array | None = None,
+    return_z: bool = False,
+) -> Array | tuple[Array, Array]:
+    """Integrates force sequences with the semi-implicit Euler scheme of the DMP.
+
+    Parameters
+    ----------
+    force : array, shape (B, L, d) or (L, d)
+        Force samples; the last one does not enter the rollout.
+    y0, goal : array, shape (B, d) or (d,)
+        Start positions and goals (attractors).
+    config : DMPConfig
+    z0 : array, shape (B, d) or (d,), optional
+        Start scaled velocities ``tau dy/dt``; zero by default.
+    scale : array, shape (B, d) or (d,), optional
+        Per-dimension multipliers of the force (the paper's ``s``); one by default.
+    return_z : bool
+        Also return the scaled velocities.
+
+    Returns
+    -------
+    y : array, shape (B, L, d) or (L, d)
+        Positions, ``y[:, 0] == y0``.
+    z : array, shape (B, L, d) or (L, d)
+        Scaled velocities, with ``return_z`` only.
+    """
+    config = _check_config(config)
+    call = prepare(
+        _trajectory(config, "force"),
+        force,
+        {_row(config, name): value for name, value in
+         (("y0", y0), ("goal", goal), ("z0", z0), ("scale", scale))},
+    )
+    a = call.arrays
+    args = (a["force"], a["y0"], a["goal"], a["z0"], a["scale"])
+    if call.use_torch:
+        out = Rollout.apply(*args, config, return_z)
+    else:
+        out = _core.rollout(core_config(config), *map(to_numpy, args), return_z)
+    if return_z:
+        return call.finish(out[0]), call.finish(out[1])
+    return call.finish(out)
+
+
+def inverse_dynamics(
+    y: Array, config: DMPConfig, goal: Array | None = None, z0: Array | None = None
+) -> Array:
+    """The force that makes :func:`rollout` reproduce ``y`` exactly.
+
+    Parameters
+    ----------
+    y : array, shape (B, L, d) or (L, d)
+        Positions.
+    config : DMPConfig
+    goal : array, shape (B, d) or (d,), optional
+        Goals; the last sample of each trajectory by default.
+    z0 : array, shape (B, d) or (d,), optional
+        Start scaled velocities; zero by default.
+
+    Returns
+    -------
+    force : array, shape (B, L, d) or (L, d)
+        ``rollout(force, y[:, 0], goal, config, z0)`` equals ``y`` to round-off; the last
+        sample repeats the one before it. Not differentiable.
+    """
+    config = _check_config(config)
+    call = prepare(
+        _trajectory(config, "y"), y, {_row(config, "goal"): goal, _row(config, "z0"): z0}
+    )
+    a = call.arrays
+    force = _core.inverse_dynamics(
+        core_config(config), *map(to_numpy, (a["y"], a["goal"], a["z0"]))
+    )
+    return call.finish(_like(force, a["y"]))
+
+
+def fit_weights(y: Array, config: DMPConfig, regularization: float = 1e-8) -> Array:
+    """Ridge least-squares basis weights of demonstrations.
+
+    Parameters
+    ----------
+    y : array, shape (B, L, d) or (L, d)
+        Demonstrations; each one's goal is its last sample and it starts at rest.
+    config : DMPConfig
+        Its ``scaling`` sets the canonical frame of the weights.
+    regularization : float
+        Added to the diagonal of the ``N x N`` normal matrix.
+
+    Returns
+    -------
+    weights : array, shape (B, d, N) or (d, N)
+        Such that ``forcing(weights, config, y[:, 0], y[:, -1])`` approximates
+        ``inverse_dynamics(y, config)``. Not differentiable.
+
+    Raises
+    ------
+    ValueError
+        When the scaling frame of a demonstration is singular (``"paper"`` scaling with
+        ``g == y0`` in a dimension, ``"similarity"`` with ``g == y0``).
+    """
+    config = _check_config(config)
+    call = prepare(_trajectory(config, "y"), y, {})
+    weights = _core.fit_weights(
+        core_config(config), to_numpy(call.arrays["y"]), float(regularization)
+    )
+    return call.finish(_like(weights, call.arrays["y"]))
+
+
+def forcing(weights: Array, config: DMPConfig, y0: Array, goal: Array) -> Array:
+    """The forcing term ``f[k] = S(y0, g) (w Phi[k]) x_k`` of basis weights.
+
+    Parameters
+    ----------
+    weights : array, shape (B, d, N) or (d, N)
+    config : DMPConfig
+        Its ``scaling`` sets the frame ``S(y0, g)``.
+    y0, goal : array, shape (B, d) or (d,)
+
+    Returns
+    -------
+    force : array, shape (B, L, d) or (L, d)
+    """
+    config = _check_config(config)
+    call = prepare(
+        Spec("weights", (config.n_dims, config.n_basis)),
+        weights,
+        {_row(config, "y0"): y0, _row(config, "goal"): goal},
+    )
+    a = call.arrays
+    args = (a["weights"], a["y0"], a["goal"])
+    if call.use_torch:
+        return call.finish(Forcing.apply(*args, config))
+    return call.finish(_core.forcing(core_config(config), *map(to_numpy, args)))
+
+
+def via_point_distance(y: Array, points: Array) -> Array:
+    """Minimum distance from each point to each trajectory's polyline.
+
+    Parameters
+    ----------
+    y : array, shape (B, L, d) or (L, d)
+        Trajectories, ``L >= 2``.
+    points : array, shape (M, d) or (B, M, d)
+        Points shared by the batch, or one set per trajectory.
+
+    Returns
+    -------
+    distance : array, shape (B, M) or (M,)
+        Point-to-segment distances (not point-to-sample).
+    """
+    y_spec = Spec("y", (None, None))
+    call = prepare(y_spec, y, {})
+    length, dims = call.arrays["y"].shape[1:]
+    if length < 2:
+        raise ValueError(f"y: needs at least 2 samples, got shape {tuple(call.arrays['y'].shape)}")
+    call = prepare(y_spec, y, {Spec("points", (None, dims)): points})
+    trajectories, point_sets = call.arrays["y"], call.arrays["points"]
+    if point_sets is None or point_sets.shape[1] == 0:
+        raise ValueError("points: expected at least one point")
+    if call.use_torch:
+        return call.finish(ViaPointDistance.apply(trajectories, point_sets))
+    return call.finish(_core.via_point_distance(to_numpy(trajectories), to_numpy(point_sets)))
+
+
+def step(
+    y: Array,
+    z: Array,
+    k: Array | int,
+    force: Array,
+    goal: Array,
+    config: DMPConfig,
+    n_steps: int = 1,
+    scale: Array | None = None,
+) -> tuple[Array, Array, Array]:
+    """Advances states by ``n_steps`` of the recurrence, for closed-loop execution.
+
+    Parameters
+    ----------
+    y, z : array, shape (B, d) or (d,)
+        Current positions and scaled velocities ``tau dy/dt``.
+    k : int or array of int, shape (B,)
+        Index of the current sample of each trajectory.
+    force : array, shape (B, L, d) or (L, d)
+        Force sequences; zero force is used past sample ``L - 2``.
+    goal : array, shape (B, d) or (d,)
+        Goals, which may change from call to call.
+    config : DMPConfig
+    n_steps : int
+        Steps to advance.
+    scale : array, shape (B, d) or (d,), optional
+        Per-dimension multipliers of the force.
+
+    Returns
+    -------
+    y, z : array, shape (B, d) or (d,)
+        The new states.
+    k : array of int64, shape (B,) or ()
+        ``k + n_steps``.
+    """
+    config = _check_config(config)
+    if isinstance(n_steps, bool) or not isinstance(n_steps, (int, np.integer)) or n_steps < 0:
+        raise ValueError(f"n_steps: expected an integer >= 0, got {n_steps!r}")
+    call = prepare(
+        _trajectory(config, "force"),
+        force,
+        {_row(config, name): value for name, value in
+         (("y", y), ("z", z), ("goal", goal), ("scale", scale))},
+    )
+    for name in ("y", "z", "goal"):
+        if call.arrays[name] is None:
+            raise TypeError(f"{name}: expected an array, got None")
+    indices = np.asarray(k.detach().cpu() if isinstance(k, torch.Tensor) else k)
+    if indices.dtype.kind not in "iu":
+        raise TypeError(f"k: expected integers, got dtype {indices.dtype}")
+    indices = np.broadcast_to(indices, (call.batch,)) if indices.ndim == 0 else indices
+    if indices.shape != (call.batch,):
+        raise ValueError(f"k: expected shape ({call.batch},), got {indices.shape}")
+    if (indices < 0).any():
+        raise ValueError("k: step indices must be >= 0")
+    a = call.arrays
+    y_new, z_new, k_new = _core.step(
+        core_config(config),
+        *map(to_numpy, (a["y"], a["z"])),
+        np.ascontiguousarray(indices, dtype=np.uint64),
+        *map(to_numpy, (a["force"], a["goal"], a["scale"])),
+        int(n_steps),
+    )
+    k_new = k_new.astype(np.int64)
+    return (
+        call.finish(_like(y_new, a["force"])),
+        call.finish(_like(z_new, a["force"])),
+        call.finish(_like(k_new, a["force"])),
+    )
+
+
+def _like(value: np.ndarray, reference: Array) -> Array:
+    """``value`` as the same kind as ``reference`` (a tensor on its device, or an array)."""
+    if isinstance(reference, torch.Tensor):
+        return torch.from_numpy(value).to(reference.device)
+    return value

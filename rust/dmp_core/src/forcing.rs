@@ -1,0 +1,221 @@
+//! The forcing term from basis weights, its gradient, and ridge fitting of the weights.
+//!
+//! Weights are `(B, d, N)` row-major, which is exactly a column-major `N x (B d)` matrix:
+//! a whole chunk of the batch goes through one matrix product with the `(L, N)` design
+//! `Phi * x` (see [`crate::basis::forcing_design`]).
+
+use nalgebra::{DMatrix, DMatrixView, DMatrixViewMut};
+
+use crate::basis::forcing_design;
+use crate::config::DmpConfig;
+use crate::error::{check_array, DmpError, Result};
+use crate::frame;
+use crate::parallel::for_each_trajectory;
+use crate::rollout::{batch_size, inverse_dynamics};
+use crate::Real;
+
+/// Trajectories per matrix product.
+const CHUNK: usize = 64;
+
+/// Starts and goals of a batch, `(B, d)` each: they set the frame `S(y0, g)`.
+#[derive(Clone, Copy)]
+pub struct Endpoints<'a, T> {
+    pub y0: &'a [T],
+    pub goal: &'a [T],
+}
+
+impl<T: Real> Endpoints<'_, T> {
+    fn validate(&self, rows: usize) -> Result<()> {
+        check_array("y0", self.y0, rows, "(B, d)")?;
+        check_array("goal", self.goal, rows, "(B, d)")
+    }
+
+    /// Writes `g - y0` of trajectory `b` into `v` (`(d,)`).
+    #[inline]
+    fn displacement(&self, b: usize, v: &mut [T]) {
+        let d = v.len();
+        for (j, vj) in v.iter_mut().enumerate() {
+            *vj = self.goal[b * d + j] - self.y0[b * d + j];
+        }
+    }
+}
+
+/// Applies `op(v, sample_in, sample_out)` to every sample of a chunk, reading samples from
+/// a column-major `L x (c d)` matrix `matrix` and writing row-major `(c, L, d)` `out`
+/// (or the reverse when `to_matrix`), with `v = g - y0` of each trajectory.
+fn map_samples<T: Real>(
+    config: &DmpConfig,
+    endpoints: &Endpoints<T>,
+    first: usize,
+    matrix: &mut [T],
+    samples: &mut [T],
+    to_matrix: bool,
+    op: impl Fn(&[T], &[T], &mut [T]),
+) {
+    let (d, l) = (config.n_dims, config.n_steps);
+    let mut v = vec![T::zero(); d];
+    let (mut src, mut dst) = (vec![T::zero(); d], vec![T::zero(); d]);
+    for c in 0..samples.len() / (l * d) {
+        endpoints.displacement(first + c, &mut v);
+        for k in 0..l {
+            let at = |j: usize| (c * d + j) * l + k;
+            let sample = &mut samples[(c * l + k) * d..(c * l + k + 1) * d];
+            if to_matrix {
+                op(&v, sample, &mut dst);
+                for (j, value) in dst.iter().enumerate() {
+                    matrix[at(j)] = *value;
+                }
+            } else {
+                for (j, value) in src.iter_mut().enumerate() {
+                    *value = matrix[at(j)];
+                }
+                op(&v, &src, sample);
+            }
+        }
+    }
+}
+
+/// The forcing `f[b, k] = S(y0_b, g_b) (w_b Phi[k]) x_k`, shape `(B, L, d)`, for weights
+/// `(B, d, N)`.
+pub fn forcing<T: Real>(config: &DmpConfig, weights: &[T], endpoints: &Endpoints<T>) -> Result<Vec<T>> {
+    config.validate()?;
+    let (d, l, n) = (config.n_dims, config.n_steps, config.n_basis);
+    let batch = batch_size("weights", weights, d * n, "(B, d, N)")?;
+    check_array("weights", weights, batch * d * n, "(B, d, N)")?;
+    endpoints.validate(batch * d)?;
+    let design = forcing_design::<T>(config);
+    let scaling = config.scaling;
+    let mut force = vec![T::zero(); batch * l * d];
+    let mut canonical = vec![T::zero(); batch * l * d];
+    for_each_trajectory(&mut force, CHUNK * l * d, &mut canonical, CHUNK * l * d, |chunk, f, u| {
+        let count = f.len() / (l * d);
+        let first = chunk * CHUNK;
+        let w = DMatrixView::from_slice(&weights[first * d * n..(first + count) * d * n], n, count * d);
+        DMatrixViewMut::from_slice(u, l, count * d).gemm(T::one(), &design, &w, T::zero());
+        map_samples(config, endpoints, first, u, f, false, |v, u, out| {
+            frame::apply(scaling, v, u, out)
+        });
+    });
+    Ok(force)
+}
+
+/// Gradients of a loss through [`forcing`]: weights `(B, d, N)`, y0 and goal `(B, d)`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ForcingGradients<T> {
+    pub weights: Vec<T>,
+    pub y0: Vec<T>,
+    pub goal: Vec<T>,
+}
+
+/// The vector-Jacobian product of [`forcing`] for the incoming gradient `grad_force`
+/// `(B, L, d)`.
+pub fn forcing_vjp<T: Real>(
+    config: &DmpConfig,
+    weights: &[T],
+    endpoints: &Endpoints<T>,
+    grad_force: &[T],
+) -> Result<ForcingGradients<T>> {
+    config.validate()?;
+    let (d, l, n) = (config.n_dims, config.n_steps, config.n_basis);
+    let batch = batch_size("weights", weights, d * n, "(B, d, N)")?;
+    check_array("weights", weights, batch * d * n, "(B, d, N)")?;
+    endpoints.validate(batch * d)?;
+    check_array("grad_force", grad_force, batch * l * d, "(B, L, d)")?;
+    let design = forcing_design::<T>(config);
+    let scaling = config.scaling;
+    let mut grad_weights = vec![T::zero(); batch * d * n];
+    // Per trajectory: [canonical force u (L, d) | S^T grad (L, d) | d v (d,)].
+    let per = 2 * l * d + d;
+    let mut scratch = vec![T::zero(); batch * per];
+    for_each_trajectory(&mut grad_weights, CHUNK * d * n, &mut scratch, CHUNK * per, |chunk, gw, s| {
+        let count = gw.len() / (d * n);
+        let first = chunk * CHUNK;
+        let (u, rest) = s.split_at_mut(count * l * d);
+        let (gu, gv) = rest.split_at_mut(count * l * d);
+        let w = DMatrixView::from_slice(&weights[first * d * n..(first + count) * d * n], n, count * d);
+        DMatrixViewMut::from_slice(u, l, count * d).gemm(T::one(), &design, &w, T::zero());
+        let mut grad = grad_force[first * l * d..(first + count) * l * d].to_vec();
+        map_samples(config, endpoints, first, gu, &mut grad, true, |v, g, out| {
+            frame::apply_transpose(scaling, v, g, out)
+        });
+        let gu = DMatrixView::from_slice(gu, l, count * d);
+        DMatrixViewMut::from_slice(gw, n, count * d).gemm_tr(T::one(), &design, &gu, T::zero());
+        for c in 0..count {
+            let g_v = &mut gv[c * d..(c + 1) * d];
+            let mut sample = vec![T::zero(); d];
+            for k in 0..l {
+                for (j, value) in sample.iter_mut().enumerate() {
+                    *value = u[(c * d + j) * l + k];
+                }
+                let g = &grad_force[((first + c) * l + k) * d..((first + c) * l + k + 1) * d];
+                frame::accumulate_vjp(scaling, &sample, g, g_v);
+            }
+        }
+    });
+    let goal: Vec<T> = scratch
+        .chunks(CHUNK * per)
+        .flat_map(|s| {
+            let count = s.len() / per;
+            s[2 * count * l * d..].to_vec()
+        })
+        .collect();
+    let y0 = goal.iter().map(|g| -*g).collect();
+    Ok(ForcingGradients {
+        weights: grad_weights,
+        y0,
+        goal,
+    })
+}
+
+/// Ridge least-squares weights `(B, d, N)` of the demonstrations `y` `(B, L, d)`.
+///
+/// The force comes from [`inverse_dynamics`] (goal = last sample, zero start velocity), is
+/// mapped into the canonical frame by `S(y0, g)^{-1}`, and is fitted onto the design
+/// `Phi * x` with `regularization` added to the diagonal of the normal matrix; one Cholesky
+/// factorisation serves the whole batch.
+pub fn fit_weights<T: Real>(config: &DmpConfig, y: &[T], regularization: f64) -> Result<Vec<T>> {
+    if !(regularization.is_finite() && regularization >= 0.0) {
+        return Err(DmpError::Config {
+            field: "regularization",
+            message: format!("must be a finite number >= 0, got {regularization}"),
+        });
+    }
+    let force = inverse_dynamics(config, y, None, None)?;
+    let (d, l, n) = (config.n_dims, config.n_steps, config.n_basis);
+    let batch = force.len() / (l * d);
+    let y0: Vec<T> = y.chunks(l * d).flat_map(|t| t[..d].to_vec()).collect();
+    let goal: Vec<T> = y.chunks(l * d).flat_map(|t| t[(l - 1) * d..].to_vec()).collect();
+    let endpoints = Endpoints { y0: &y0, goal: &goal };
+    let mut v = vec![T::zero(); d];
+    for b in 0..batch {
+        endpoints.displacement(b, &mut v);
+        frame::check_invertible(config.scaling, &v, b)?;
+    }
+    let design = forcing_design::<T>(config);
+    let mut normal: DMatrix<T> = design.tr_mul(&design);
+    for i in 0..n {
+        normal[(i, i)] += crate::real(regularization);
+    }
+    let cholesky = normal.cholesky().ok_or_else(|| {
+        DmpError::Singular(format!(
+            "the normal matrix of the basis is not positive definite with regularization \
+             {regularization}; increase it"
+        ))
+    })?;
+    let scaling = config.scaling;
+    let mut weights = vec![T::zero(); batch * d * n];
+    let mut canonical = vec![T::zero(); batch * l * d];
+    for_each_trajectory(&mut weights, CHUNK * d * n, &mut canonical, CHUNK * l * d, |chunk, w, u| {
+        let count = w.len() / (d * n);
+        let first = chunk * CHUNK;
+        let mut f = force[first * l * d..(first + count) * l * d].to_vec();
+        map_samples(config, &endpoints, first, u, &mut f, true, |v, f, out| {
+            frame::solve(scaling, v, f, out)
+        });
+        let u = DMatrixView::from_slice(u, l, count * d);
+        let mut w = DMatrixViewMut::from_slice(w, n, count * d);
+        w.gemm_tr(T::one(), &design, &u, T::zero());
+        cholesky.solve_mut(&mut w);
+    });
+    Ok(weights)
+}

@@ -1,0 +1,485 @@
+//! The Python extension `cvae_dmp._core`: thin pyo3 / rust-numpy bindings over the crate.
+//!
+//! Every function takes C-contiguous float32 or float64 arrays of one dtype (the Python
+//! package converts and checks ranks), runs the numerics with the GIL released, and maps
+//! every error of the crate to `ValueError`.
+
+use numpy::{Element, IntoPyArray, PyArrayDyn, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArrayMethods};
+use pyo3::exceptions::{PyTypeError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::PyTuple;
+
+use crate::config::{DmpConfig, Scaling};
+use crate::error::DmpError;
+use crate::forcing::Endpoints;
+use crate::rollout::{OutputGradients, RolloutInput, StepInput};
+use crate::via::ViaInput;
+use crate::Real;
+
+impl From<DmpError> for PyErr {
+    fn from(err: DmpError) -> PyErr {
+        PyValueError::new_err(err.to_string())
+    }
+}
+
+/// A validated configuration of the discrete system (`DmpConfig` of the crate).
+#[pyclass(frozen, name = "Config", module = "cvae_dmp._core")]
+struct Config {
+    inner: DmpConfig,
+}
+
+#[pymethods]
+impl Config {
+    #[new]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        n_dims: i64,
+        n_basis: i64,
+        n_steps: i64,
+        alpha_z: f64,
+        beta_z: f64,
+        alpha_x: f64,
+        tau: f64,
+        run_time: f64,
+        scaling: &str,
+    ) -> PyResult<Self> {
+        let inner = DmpConfig {
+            n_dims: count("n_dims", n_dims)?,
+            n_basis: count("n_basis", n_basis)?,
+            n_steps: count("n_steps", n_steps)?,
+            alpha_z,
+            beta_z,
+            alpha_x,
+            tau,
+            run_time,
+            scaling: scaling.parse::<Scaling>()?,
+        };
+        inner.validate()?;
+        Ok(Config { inner })
+    }
+}
+
+/// A non-negative count from Python; the error names the field.
+fn count(field: &'static str, value: i64) -> PyResult<usize> {
+    usize::try_from(value).map_err(|_| {
+        DmpError::Config {
+            field,
+            message: format!("must be a positive integer, got {value}"),
+        }
+        .into()
+    })
+}
+
+/// A float array of the Python package, in the element type `T`.
+trait Float: Real + Element {}
+impl Float for f32 {}
+impl Float for f64 {}
+
+fn has_dtype<T: Float>(array: &Bound<'_, PyAny>) -> bool {
+    array.cast::<PyArrayDyn<T>>().is_ok()
+}
+
+/// Runs `$f::<f64>` or `$f::<f32>` after the dtype of `$probe`.
+macro_rules! by_dtype {
+    ($probe:expr, $f:ident ( $($arg:expr),* $(,)? )) => {
+        if has_dtype::<f64>($probe) {
+            $f::<f64>($($arg),*)
+        } else if has_dtype::<f32>($probe) {
+            $f::<f32>($($arg),*)
+        } else {
+            Err(PyTypeError::new_err("expected a float32 or float64 numpy array"))
+        }
+    };
+}
+
+/// A read-only view of `array`; a `TypeError` names it when its dtype is not `T`.
+fn read<'py, T: Float>(array: &Bound<'py, PyAny>, name: &str) -> PyResult<PyReadonlyArrayDyn<'py, T>> {
+    array.extract().map_err(|_| {
+        PyTypeError::new_err(format!(
+            "{name}: expected a numpy array of {}",
+            std::any::type_name::<T>()
+        ))
+    })
+}
+
+fn read_optional<'py, T: Float>(
+    array: Option<&Bound<'py, PyAny>>,
+    name: &str,
+) -> PyResult<Option<PyReadonlyArrayDyn<'py, T>>> {
+    array.map(|a| read(a, name)).transpose()
+}
+
+/// The values of a C-contiguous array.
+fn values<'a, T: Float>(array: &'a PyReadonlyArrayDyn<'_, T>, name: &str) -> PyResult<&'a [T]> {
+    array
+        .as_slice()
+        .map_err(|_| PyValueError::new_err(format!("{name}: must be C-contiguous")))
+}
+
+fn optional_values<'a, T: Float>(
+    array: &'a Option<PyReadonlyArrayDyn<'_, T>>,
+    name: &str,
+) -> PyResult<Option<&'a [T]>> {
+    array.as_ref().map(|a| values(a, name)).transpose()
+}
+
+/// A new numpy array of shape `shape` holding `data`.
+fn array<'py, T: Element>(py: Python<'py>, data: Vec<T>, shape: &[usize]) -> PyResult<Bound<'py, PyAny>> {
+    Ok(data.into_pyarray(py).reshape(shape.to_vec())?.into_any())
+}
+
+fn tuple<'py>(py: Python<'py>, items: Vec<Bound<'py, PyAny>>) -> PyResult<Bound<'py, PyAny>> {
+    Ok(PyTuple::new(py, items)?.into_any())
+}
+
+/// The phase at the sample times, shape `(L,)`.
+#[pyfunction]
+fn phase<'py>(py: Python<'py>, config: &Config) -> PyResult<Bound<'py, PyAny>> {
+    let x = crate::phase::phase(&config.inner);
+    let n = x.len();
+    array(py, x, &[n])
+}
+
+/// The basis matrix `psi_i(x_k) / sum_j psi_j(x_k)`, shape `(L, N)`.
+#[pyfunction]
+fn basis<'py>(py: Python<'py>, config: &Config) -> PyResult<Bound<'py, PyAny>> {
+    let phi = crate::basis::basis_matrix(&config.inner);
+    let (l, n) = phi.shape();
+    array(py, phi.transpose().as_slice().to_vec(), &[l, n])
+}
+
+/// The centres `(N,)` and widths `(N,)` of the basis functions.
+#[pyfunction]
+fn basis_parameters<'py>(py: Python<'py>, config: &Config) -> PyResult<Bound<'py, PyAny>> {
+    let n = config.inner.n_basis;
+    let centres = array(py, crate::basis::centres(&config.inner), &[n])?;
+    let widths = array(py, crate::basis::widths(&config.inner), &[n])?;
+    tuple(py, vec![centres, widths])
+}
+
+fn rollout_typed<'py, T: Float>(
+    py: Python<'py>,
+    config: &DmpConfig,
+    arrays: [Option<&Bound<'py, PyAny>>; 5],
+    with_z: bool,
+) -> PyResult<Bound<'py, PyAny>> {
+    let [force, y0, goal, z0, scale] = arrays;
+    let force = read::<T>(force.expect("force is required"), "force")?;
+    let (y0, goal) = (read::<T>(y0.expect("y0"), "y0")?, read::<T>(goal.expect("goal"), "goal")?);
+    let (z0, scale) = (read_optional::<T>(z0, "z0")?, read_optional::<T>(scale, "scale")?);
+    let input = RolloutInput {
+        force: values(&force, "force")?,
+        y0: values(&y0, "y0")?,
+        goal: values(&goal, "goal")?,
+        z0: optional_values(&z0, "z0")?,
+        scale: optional_values(&scale, "scale")?,
+    };
+    let out = py.detach(|| crate::rollout::rollout(config, &input, with_z))?;
+    let shape = force.shape().to_vec();
+    let y = array(py, out.y, &shape)?;
+    match out.z {
+        Some(z) => tuple(py, vec![y, array(py, z, &shape)?]),
+        None => Ok(y),
+    }
+}
+
+/// Rolls out forces `(B, L, d)` from `y0`, `goal` (and `z0`, `scale`) `(B, d)`: positions
+/// `(B, L, d)`, or `(positions, z)` with `with_z`.
+#[pyfunction]
+#[pyo3(signature = (config, force, y0, goal, z0=None, scale=None, with_z=false))]
+#[allow(clippy::too_many_arguments)]
+fn rollout<'py>(
+    py: Python<'py>,
+    config: &Config,
+    force: &Bound<'py, PyAny>,
+    y0: &Bound<'py, PyAny>,
+    goal: &Bound<'py, PyAny>,
+    z0: Option<&Bound<'py, PyAny>>,
+    scale: Option<&Bound<'py, PyAny>>,
+    with_z: bool,
+) -> PyResult<Bound<'py, PyAny>> {
+    let arrays = [Some(force), Some(y0), Some(goal), z0, scale];
+    by_dtype!(force, rollout_typed(py, &config.inner, arrays, with_z))
+}
+
+fn rollout_adjoint_typed<'py, T: Float>(
+    py: Python<'py>,
+    config: &DmpConfig,
+    force: &Bound<'py, PyAny>,
+    scale: Option<&Bound<'py, PyAny>>,
+    grad_y: &Bound<'py, PyAny>,
+    grad_z: Option<&Bound<'py, PyAny>>,
+) -> PyResult<Bound<'py, PyAny>> {
+    let force = read::<T>(force, "force")?;
+    let scale = read_optional::<T>(scale, "scale")?;
+    let grad_y = read::<T>(grad_y, "grad_y")?;
+    let grad_z = read_optional::<T>(grad_z, "grad_z")?;
+    let (f, s) = (values(&force, "force")?, optional_values(&scale, "scale")?);
+    let grad = OutputGradients {
+        y: values(&grad_y, "grad_y")?,
+        z: optional_values(&grad_z, "grad_z")?,
+    };
+    let g = py.detach(|| crate::rollout::rollout_adjoint(config, f, s, &grad))?;
+    let shape = force.shape().to_vec();
+    let rows = [shape[0], config.n_dims];
+    let items = vec![
+        array(py, g.force, &shape)?,
+        array(py, g.y0, &rows)?,
+        array(py, g.z0, &rows)?,
+        array(py, g.goal, &rows)?,
+        array(py, g.scale, &rows)?,
+    ];
+    tuple(py, items)
+}
+
+/// Gradients through `rollout`: `(d force, d y0, d z0, d goal, d scale)`.
+#[pyfunction]
+#[pyo3(signature = (config, force, scale, grad_y, grad_z=None))]
+fn rollout_adjoint<'py>(
+    py: Python<'py>,
+    config: &Config,
+    force: &Bound<'py, PyAny>,
+    scale: Option<&Bound<'py, PyAny>>,
+    grad_y: &Bound<'py, PyAny>,
+    grad_z: Option<&Bound<'py, PyAny>>,
+) -> PyResult<Bound<'py, PyAny>> {
+    by_dtype!(force, rollout_adjoint_typed(py, &config.inner, force, scale, grad_y, grad_z))
+}
+
+fn inverse_dynamics_typed<'py, T: Float>(
+    py: Python<'py>,
+    config: &DmpConfig,
+    y: &Bound<'py, PyAny>,
+    goal: Option<&Bound<'py, PyAny>>,
+    z0: Option<&Bound<'py, PyAny>>,
+) -> PyResult<Bound<'py, PyAny>> {
+    let y = read::<T>(y, "y")?;
+    let (goal, z0) = (read_optional::<T>(goal, "goal")?, read_optional::<T>(z0, "z0")?);
+    let (yv, g, z) = (values(&y, "y")?, optional_values(&goal, "goal")?, optional_values(&z0, "z0")?);
+    let force = py.detach(|| crate::rollout::inverse_dynamics(config, yv, g, z))?;
+    array(py, force, y.shape())
+}
+
+/// The force `(B, L, d)` that reproduces positions `y` `(B, L, d)` exactly.
+#[pyfunction]
+#[pyo3(signature = (config, y, goal=None, z0=None))]
+fn inverse_dynamics<'py>(
+    py: Python<'py>,
+    config: &Config,
+    y: &Bound<'py, PyAny>,
+    goal: Option<&Bound<'py, PyAny>>,
+    z0: Option<&Bound<'py, PyAny>>,
+) -> PyResult<Bound<'py, PyAny>> {
+    by_dtype!(y, inverse_dynamics_typed(py, &config.inner, y, goal, z0))
+}
+
+fn step_typed<'py, T: Float>(
+    py: Python<'py>,
+    config: &DmpConfig,
+    arrays: [Option<&Bound<'py, PyAny>>; 5],
+    k: &Bound<'py, PyAny>,
+    n_steps: u64,
+) -> PyResult<Bound<'py, PyAny>> {
+    let [y, z, force, goal, scale] = arrays;
+    let y = read::<T>(y.expect("y is required"), "y")?;
+    let z = read::<T>(z.expect("z is required"), "z")?;
+    let force = read::<T>(force.expect("force is required"), "force")?;
+    let goal = read::<T>(goal.expect("goal is required"), "goal")?;
+    let scale = read_optional::<T>(scale, "scale")?;
+    let k: PyReadonlyArrayDyn<'py, u64> = k
+        .extract()
+        .map_err(|_| PyTypeError::new_err("k: expected a numpy array of uint64"))?;
+    let input = StepInput {
+        y: values(&y, "y")?,
+        z: values(&z, "z")?,
+        k: k.as_slice().map_err(|_| PyValueError::new_err("k: must be C-contiguous"))?,
+        force: values(&force, "force")?,
+        goal: values(&goal, "goal")?,
+        scale: optional_values(&scale, "scale")?,
+    };
+    let state = py.detach(|| crate::rollout::step(config, &input, n_steps))?;
+    let shape = y.shape().to_vec();
+    let n = state.k.len();
+    let items = vec![
+        array(py, state.y, &shape)?,
+        array(py, state.z, &shape)?,
+        array(py, state.k, &[n])?,
+    ];
+    tuple(py, items)
+}
+
+/// Advances states `y`, `z` `(B, d)` at sample indices `k` `(B,)` by `n_steps`:
+/// `(y, z, k + n_steps)`.
+#[pyfunction]
+#[pyo3(signature = (config, y, z, k, force, goal, scale=None, n_steps=1))]
+#[allow(clippy::too_many_arguments)]
+fn step<'py>(
+    py: Python<'py>,
+    config: &Config,
+    y: &Bound<'py, PyAny>,
+    z: &Bound<'py, PyAny>,
+    k: &Bound<'py, PyAny>,
+    force: &Bound<'py, PyAny>,
+    goal: &Bound<'py, PyAny>,
+    scale: Option<&Bound<'py, PyAny>>,
+    n_steps: u64,
+) -> PyResult<Bound<'py, PyAny>> {
+    let arrays = [Some(y), Some(z), Some(force), Some(goal), scale];
+    by_dtype!(y, step_typed(py, &config.inner, arrays, k, n_steps))
+}
+
+fn forcing_typed<'py, T: Float>(
+    py: Python<'py>,
+    config: &DmpConfig,
+    weights: &Bound<'py, PyAny>,
+    y0: &Bound<'py, PyAny>,
+    goal: &Bound<'py, PyAny>,
+    grad_force: Option<&Bound<'py, PyAny>>,
+) -> PyResult<Bound<'py, PyAny>> {
+    let weights = read::<T>(weights, "weights")?;
+    let (y0, goal) = (read::<T>(y0, "y0")?, read::<T>(goal, "goal")?);
+    let grad_force = read_optional::<T>(grad_force, "grad_force")?;
+    let w = values(&weights, "weights")?;
+    let endpoints = Endpoints {
+        y0: values(&y0, "y0")?,
+        goal: values(&goal, "goal")?,
+    };
+    let batch = weights.shape()[0];
+    let (d, l) = (config.n_dims, config.n_steps);
+    match optional_values(&grad_force, "grad_force")? {
+        None => {
+            let force = py.detach(|| crate::forcing::forcing(config, w, &endpoints))?;
+            array(py, force, &[batch, l, d])
+        }
+        Some(gf) => {
+            let g = py.detach(|| crate::forcing::forcing_vjp(config, w, &endpoints, gf))?;
+            let items = vec![
+                array(py, g.weights, weights.shape())?,
+                array(py, g.y0, &[batch, d])?,
+                array(py, g.goal, &[batch, d])?,
+            ];
+            tuple(py, items)
+        }
+    }
+}
+
+/// The forcing `(B, L, d)` of weights `(B, d, N)` for starts and goals `(B, d)`.
+#[pyfunction]
+fn forcing<'py>(
+    py: Python<'py>,
+    config: &Config,
+    weights: &Bound<'py, PyAny>,
+    y0: &Bound<'py, PyAny>,
+    goal: &Bound<'py, PyAny>,
+) -> PyResult<Bound<'py, PyAny>> {
+    by_dtype!(weights, forcing_typed(py, &config.inner, weights, y0, goal, None))
+}
+
+/// Gradients through `forcing` for `grad_force` `(B, L, d)`: `(d weights, d y0, d goal)`.
+#[pyfunction]
+fn forcing_vjp<'py>(
+    py: Python<'py>,
+    config: &Config,
+    weights: &Bound<'py, PyAny>,
+    y0: &Bound<'py, PyAny>,
+    goal: &Bound<'py, PyAny>,
+    grad_force: &Bound<'py, PyAny>,
+) -> PyResult<Bound<'py, PyAny>> {
+    by_dtype!(weights, forcing_typed(py, &config.inner, weights, y0, goal, Some(grad_force)))
+}
+
+fn fit_weights_typed<'py, T: Float>(
+    py: Python<'py>,
+    config: &DmpConfig,
+    y: &Bound<'py, PyAny>,
+    regularization: f64,
+) -> PyResult<Bound<'py, PyAny>> {
+    let y = read::<T>(y, "y")?;
+    let yv = values(&y, "y")?;
+    let weights = py.detach(|| crate::forcing::fit_weights(config, yv, regularization))?;
+    array(py, weights, &[y.shape()[0], config.n_dims, config.n_basis])
+}
+
+/// Ridge least-squares weights `(B, d, N)` of demonstrations `(B, L, d)`.
+#[pyfunction]
+fn fit_weights<'py>(
+    py: Python<'py>,
+    config: &Config,
+    y: &Bound<'py, PyAny>,
+    regularization: f64,
+) -> PyResult<Bound<'py, PyAny>> {
+    by_dtype!(y, fit_weights_typed(py, &config.inner, y, regularization))
+}
+
+fn via_typed<'py, T: Float>(
+    py: Python<'py>,
+    y: &Bound<'py, PyAny>,
+    points: &Bound<'py, PyAny>,
+    grad: Option<&Bound<'py, PyAny>>,
+) -> PyResult<Bound<'py, PyAny>> {
+    let y = read::<T>(y, "y")?;
+    let points = read::<T>(points, "points")?;
+    let grad = read_optional::<T>(grad, "grad")?;
+    let (ys, ps) = (y.shape().to_vec(), points.shape().to_vec());
+    if ys.len() != 3 || ps.len() != 3 {
+        return Err(PyValueError::new_err("y must be (B, L, d) and points (P, M, d)"));
+    }
+    let input = ViaInput {
+        y: values(&y, "y")?,
+        n_steps: ys[1],
+        n_dims: ys[2],
+        points: values(&points, "points")?,
+        n_points: ps[1],
+    };
+    match optional_values(&grad, "grad")? {
+        None => {
+            let dist = py.detach(|| crate::via::via_point_distance(&input))?;
+            array(py, dist, &[ys[0], ps[1]])
+        }
+        Some(g) => {
+            let grads = py.detach(|| crate::via::via_point_distance_vjp(&input, g))?;
+            let items = vec![array(py, grads.y, &ys)?, array(py, grads.points, &[ys[0], ps[1], ps[2]])?];
+            tuple(py, items)
+        }
+    }
+}
+
+/// Distances `(B, M)` from points `(P, M, d)` (`P` = 1 or `B`) to trajectories `(B, L, d)`.
+#[pyfunction]
+fn via_point_distance<'py>(
+    py: Python<'py>,
+    y: &Bound<'py, PyAny>,
+    points: &Bound<'py, PyAny>,
+) -> PyResult<Bound<'py, PyAny>> {
+    by_dtype!(y, via_typed(py, y, points, None))
+}
+
+/// Gradients through `via_point_distance` for `grad` `(B, M)`: `(d y (B, L, d), d points
+/// (B, M, d))`.
+#[pyfunction]
+fn via_point_distance_vjp<'py>(
+    py: Python<'py>,
+    y: &Bound<'py, PyAny>,
+    points: &Bound<'py, PyAny>,
+    grad: &Bound<'py, PyAny>,
+) -> PyResult<Bound<'py, PyAny>> {
+    by_dtype!(y, via_typed(py, y, points, Some(grad)))
+}
+
+#[pymodule]
+fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<Config>()?;
+    m.add_function(wrap_pyfunction!(phase, m)?)?;
+    m.add_function(wrap_pyfunction!(basis, m)?)?;
+    m.add_function(wrap_pyfunction!(basis_parameters, m)?)?;
+    m.add_function(wrap_pyfunction!(rollout, m)?)?;
+    m.add_function(wrap_pyfunction!(rollout_adjoint, m)?)?;
+    m.add_function(wrap_pyfunction!(inverse_dynamics, m)?)?;
+    m.add_function(wrap_pyfunction!(step, m)?)?;
+    m.add_function(wrap_pyfunction!(forcing, m)?)?;
+    m.add_function(wrap_pyfunction!(forcing_vjp, m)?)?;
+    m.add_function(wrap_pyfunction!(fit_weights, m)?)?;
+    m.add_function(wrap_pyfunction!(via_point_distance, m)?)?;
+    m.add_function(wrap_pyfunction!(via_point_distance_vjp, m)?)?;
+    Ok(())
+}
