@@ -1,1 +1,99 @@
-fn main() {}
+//! Criterion benchmarks of the core at B in {1, 100, 10000}, L = 100, d = 2, N = 50.
+//!
+//! `cargo bench -p dmp_core` (add `-- rollout` to pick a group).
+
+use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
+use dmp_core::forcing::fit_weights;
+use dmp_core::rollout::{
+    inverse_dynamics, rollout, rollout_adjoint, OutputGradients, RolloutInput,
+};
+use dmp_core::via::{via_point_distance, ViaInput};
+use dmp_core::DmpConfig;
+
+const BATCHES: [usize; 3] = [1, 100, 10_000];
+
+/// Smooth demonstrations `(B, L, 2)`, all different.
+fn demos(config: &DmpConfig, batch: usize) -> Vec<f64> {
+    let l = config.n_steps;
+    (0..batch * l)
+        .flat_map(|i| {
+            let (b, k) = (i / l, i % l);
+            let t = k as f64 / (l - 1) as f64;
+            let phase = b as f64 * 0.01;
+            [
+                t + 0.1 * (5.0 * t + phase).sin(),
+                1.0 - t + 0.1 * (7.0 * t - phase).cos(),
+            ]
+        })
+        .collect()
+}
+
+fn endpoints(config: &DmpConfig, y: &[f64]) -> (Vec<f64>, Vec<f64>) {
+    let len = config.trajectory_len();
+    let y0 = y.chunks(len).flat_map(|t| t[..2].to_vec()).collect();
+    let goal = y.chunks(len).flat_map(|t| t[len - 2..].to_vec()).collect();
+    (y0, goal)
+}
+
+fn bench_core(c: &mut Criterion) {
+    let config = DmpConfig::default();
+    let len = config.trajectory_len();
+    let mut group = c.benchmark_group("core");
+    for batch in BATCHES {
+        let y = demos(&config, batch);
+        let (y0, goal) = endpoints(&config, &y);
+        let force = inverse_dynamics(&config, &y, None, None).unwrap();
+        let input = RolloutInput {
+            force: &force,
+            y0: &y0,
+            goal: &goal,
+            z0: None,
+            scale: None,
+        };
+        let ones = vec![1.0; batch * len];
+        let grad = OutputGradients { y: &ones, z: None };
+        let points = [0.4, 0.6];
+        let via = ViaInput {
+            y: &y,
+            n_steps: config.n_steps,
+            n_dims: 2,
+            points: &points,
+            n_points: 1,
+        };
+        group.throughput(Throughput::Elements((batch * len) as u64));
+        group.bench_with_input(BenchmarkId::new("rollout", batch), &batch, |b, _| {
+            b.iter(|| rollout(&config, &input, false).unwrap())
+        });
+        group.bench_with_input(
+            BenchmarkId::new("inverse_dynamics", batch),
+            &batch,
+            |b, _| b.iter(|| inverse_dynamics(&config, &y, None, None).unwrap()),
+        );
+        group.bench_with_input(BenchmarkId::new("fit_weights", batch), &batch, |b, _| {
+            b.iter(|| fit_weights(&config, &y, 1e-8).unwrap())
+        });
+        group.bench_with_input(
+            BenchmarkId::new("via_point_distance", batch),
+            &batch,
+            |b, _| b.iter(|| via_point_distance(&via).unwrap()),
+        );
+        group.bench_with_input(
+            BenchmarkId::new("rollout_and_adjoint", batch),
+            &batch,
+            |b, _| {
+                b.iter(|| {
+                    rollout(&config, &input, false).unwrap();
+                    rollout_adjoint(&config, &force, None, &grad).unwrap()
+                })
+            },
+        );
+    }
+    group.finish();
+}
+
+criterion_group! {
+    name = benches;
+    config = Criterion::default().sample_size(20).measurement_time(std::time::Duration::from_secs(2));
+    targets = bench_core
+}
+criterion_main!(benches);

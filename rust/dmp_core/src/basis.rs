@@ -43,7 +43,9 @@ pub fn basis_matrix(config: &DmpConfig) -> DMatrix<f64> {
 pub fn forcing_design<T: Real>(config: &DmpConfig) -> DMatrix<T> {
     let x = phase(config);
     let phi = basis_matrix(config);
-    DMatrix::from_fn(config.n_steps, config.n_basis, |k, i| real(phi[(k, i)] * x[k]))
+    DMatrix::from_fn(config.n_steps, config.n_basis, |k, i| {
+        real(phi[(k, i)] * x[k])
+    })
 }
 
 #[cfg(test)]

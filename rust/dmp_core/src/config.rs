@@ -45,9 +45,7 @@ impl FromStr for Scaling {
             "similarity" => Ok(Scaling::Similarity),
             other => Err(DmpError::Config {
                 field: "scaling",
-                message: format!(
-                    "must be one of 'none', 'paper', 'similarity', got '{other}'"
-                ),
+                message: format!("must be one of 'none', 'paper', 'similarity', got '{other}'"),
             }),
         }
     }
@@ -168,12 +166,48 @@ mod tests {
     #[test]
     fn bad_fields_are_named() {
         let cases: Vec<(DmpConfig, &str)> = vec![
-            (DmpConfig { n_steps: 1, ..Default::default() }, "n_steps"),
-            (DmpConfig { n_basis: 1, ..Default::default() }, "n_basis"),
-            (DmpConfig { n_dims: 0, ..Default::default() }, "n_dims"),
-            (DmpConfig { tau: 0.0, ..Default::default() }, "tau"),
-            (DmpConfig { alpha_z: f64::NAN, ..Default::default() }, "alpha_z"),
-            (DmpConfig { n_dims: 3, ..Default::default() }, "scaling"),
+            (
+                DmpConfig {
+                    n_steps: 1,
+                    ..Default::default()
+                },
+                "n_steps",
+            ),
+            (
+                DmpConfig {
+                    n_basis: 1,
+                    ..Default::default()
+                },
+                "n_basis",
+            ),
+            (
+                DmpConfig {
+                    n_dims: 0,
+                    ..Default::default()
+                },
+                "n_dims",
+            ),
+            (
+                DmpConfig {
+                    tau: 0.0,
+                    ..Default::default()
+                },
+                "tau",
+            ),
+            (
+                DmpConfig {
+                    alpha_z: f64::NAN,
+                    ..Default::default()
+                },
+                "alpha_z",
+            ),
+            (
+                DmpConfig {
+                    n_dims: 3,
+                    ..Default::default()
+                },
+                "scaling",
+            ),
         ];
         for (config, field) in cases {
             match config.validate() {

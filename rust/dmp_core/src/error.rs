@@ -24,13 +24,21 @@ pub enum DmpError {
 pub type Result<T> = std::result::Result<T, DmpError>;
 
 /// Checks that `values` has `expected` elements (`shape` describes the expected shape).
-pub(crate) fn check_len<T>(name: &'static str, values: &[T], expected: usize, shape: &str) -> Result<()> {
+pub(crate) fn check_len<T>(
+    name: &'static str,
+    values: &[T],
+    expected: usize,
+    shape: &str,
+) -> Result<()> {
     if values.len() == expected {
         Ok(())
     } else {
         Err(DmpError::Shape {
             name,
-            message: format!("expected {expected} values (shape {shape}), got {}", values.len()),
+            message: format!(
+                "expected {expected} values (shape {shape}), got {}",
+                values.len()
+            ),
         })
     }
 }

@@ -77,7 +77,11 @@ fn map_samples<T: Real>(
 
 /// The forcing `f[b, k] = S(y0_b, g_b) (w_b Phi[k]) x_k`, shape `(B, L, d)`, for weights
 /// `(B, d, N)`.
-pub fn forcing<T: Real>(config: &DmpConfig, weights: &[T], endpoints: &Endpoints<T>) -> Result<Vec<T>> {
+pub fn forcing<T: Real>(
+    config: &DmpConfig,
+    weights: &[T],
+    endpoints: &Endpoints<T>,
+) -> Result<Vec<T>> {
     config.validate()?;
     let (d, l, n) = (config.n_dims, config.n_steps, config.n_basis);
     let batch = batch_size("weights", weights, d * n, "(B, d, N)")?;
@@ -87,15 +91,25 @@ pub fn forcing<T: Real>(config: &DmpConfig, weights: &[T], endpoints: &Endpoints
     let scaling = config.scaling;
     let mut force = vec![T::zero(); batch * l * d];
     let mut canonical = vec![T::zero(); batch * l * d];
-    for_each_trajectory(&mut force, CHUNK * l * d, &mut canonical, CHUNK * l * d, |chunk, f, u| {
-        let count = f.len() / (l * d);
-        let first = chunk * CHUNK;
-        let w = DMatrixView::from_slice(&weights[first * d * n..(first + count) * d * n], n, count * d);
-        DMatrixViewMut::from_slice(u, l, count * d).gemm(T::one(), &design, &w, T::zero());
-        map_samples(config, endpoints, first, u, f, false, |v, u, out| {
-            frame::apply(scaling, v, u, out)
-        });
-    });
+    for_each_trajectory(
+        &mut force,
+        CHUNK * l * d,
+        &mut canonical,
+        CHUNK * l * d,
+        |chunk, f, u| {
+            let count = f.len() / (l * d);
+            let first = chunk * CHUNK;
+            let w = DMatrixView::from_slice(
+                &weights[first * d * n..(first + count) * d * n],
+                n,
+                count * d,
+            );
+            DMatrixViewMut::from_slice(u, l, count * d).gemm(T::one(), &design, &w, T::zero());
+            map_samples(config, endpoints, first, u, f, false, |v, u, out| {
+                frame::apply(scaling, v, u, out)
+            });
+        },
+    );
     Ok(force)
 }
 
@@ -127,31 +141,47 @@ pub fn forcing_vjp<T: Real>(
     // Per trajectory: [canonical force u (L, d) | S^T grad (L, d) | d v (d,)].
     let per = 2 * l * d + d;
     let mut scratch = vec![T::zero(); batch * per];
-    for_each_trajectory(&mut grad_weights, CHUNK * d * n, &mut scratch, CHUNK * per, |chunk, gw, s| {
-        let count = gw.len() / (d * n);
-        let first = chunk * CHUNK;
-        let (u, rest) = s.split_at_mut(count * l * d);
-        let (gu, gv) = rest.split_at_mut(count * l * d);
-        let w = DMatrixView::from_slice(&weights[first * d * n..(first + count) * d * n], n, count * d);
-        DMatrixViewMut::from_slice(u, l, count * d).gemm(T::one(), &design, &w, T::zero());
-        let mut grad = grad_force[first * l * d..(first + count) * l * d].to_vec();
-        map_samples(config, endpoints, first, gu, &mut grad, true, |v, g, out| {
-            frame::apply_transpose(scaling, v, g, out)
-        });
-        let gu = DMatrixView::from_slice(gu, l, count * d);
-        DMatrixViewMut::from_slice(gw, n, count * d).gemm_tr(T::one(), &design, &gu, T::zero());
-        for c in 0..count {
-            let g_v = &mut gv[c * d..(c + 1) * d];
-            let mut sample = vec![T::zero(); d];
-            for k in 0..l {
-                for (j, value) in sample.iter_mut().enumerate() {
-                    *value = u[(c * d + j) * l + k];
+    for_each_trajectory(
+        &mut grad_weights,
+        CHUNK * d * n,
+        &mut scratch,
+        CHUNK * per,
+        |chunk, gw, s| {
+            let count = gw.len() / (d * n);
+            let first = chunk * CHUNK;
+            let (u, rest) = s.split_at_mut(count * l * d);
+            let (gu, gv) = rest.split_at_mut(count * l * d);
+            let w = DMatrixView::from_slice(
+                &weights[first * d * n..(first + count) * d * n],
+                n,
+                count * d,
+            );
+            DMatrixViewMut::from_slice(u, l, count * d).gemm(T::one(), &design, &w, T::zero());
+            let mut grad = grad_force[first * l * d..(first + count) * l * d].to_vec();
+            map_samples(
+                config,
+                endpoints,
+                first,
+                gu,
+                &mut grad,
+                true,
+                |v, g, out| frame::apply_transpose(scaling, v, g, out),
+            );
+            let gu = DMatrixView::from_slice(gu, l, count * d);
+            DMatrixViewMut::from_slice(gw, n, count * d).gemm_tr(T::one(), &design, &gu, T::zero());
+            for c in 0..count {
+                let g_v = &mut gv[c * d..(c + 1) * d];
+                let mut sample = vec![T::zero(); d];
+                for k in 0..l {
+                    for (j, value) in sample.iter_mut().enumerate() {
+                        *value = u[(c * d + j) * l + k];
+                    }
+                    let g = &grad_force[((first + c) * l + k) * d..((first + c) * l + k + 1) * d];
+                    frame::accumulate_vjp(scaling, &sample, g, g_v);
                 }
-                let g = &grad_force[((first + c) * l + k) * d..((first + c) * l + k + 1) * d];
-                frame::accumulate_vjp(scaling, &sample, g, g_v);
             }
-        }
-    });
+        },
+    );
     let goal: Vec<T> = scratch
         .chunks(CHUNK * per)
         .flat_map(|s| {
@@ -184,8 +214,14 @@ pub fn fit_weights<T: Real>(config: &DmpConfig, y: &[T], regularization: f64) ->
     let (d, l, n) = (config.n_dims, config.n_steps, config.n_basis);
     let batch = force.len() / (l * d);
     let y0: Vec<T> = y.chunks(l * d).flat_map(|t| t[..d].to_vec()).collect();
-    let goal: Vec<T> = y.chunks(l * d).flat_map(|t| t[(l - 1) * d..].to_vec()).collect();
-    let endpoints = Endpoints { y0: &y0, goal: &goal };
+    let goal: Vec<T> = y
+        .chunks(l * d)
+        .flat_map(|t| t[(l - 1) * d..].to_vec())
+        .collect();
+    let endpoints = Endpoints {
+        y0: &y0,
+        goal: &goal,
+    };
     let mut v = vec![T::zero(); d];
     for b in 0..batch {
         endpoints.displacement(b, &mut v);
@@ -205,17 +241,23 @@ pub fn fit_weights<T: Real>(config: &DmpConfig, y: &[T], regularization: f64) ->
     let scaling = config.scaling;
     let mut weights = vec![T::zero(); batch * d * n];
     let mut canonical = vec![T::zero(); batch * l * d];
-    for_each_trajectory(&mut weights, CHUNK * d * n, &mut canonical, CHUNK * l * d, |chunk, w, u| {
-        let count = w.len() / (d * n);
-        let first = chunk * CHUNK;
-        let mut f = force[first * l * d..(first + count) * l * d].to_vec();
-        map_samples(config, &endpoints, first, u, &mut f, true, |v, f, out| {
-            frame::solve(scaling, v, f, out)
-        });
-        let u = DMatrixView::from_slice(u, l, count * d);
-        let mut w = DMatrixViewMut::from_slice(w, n, count * d);
-        w.gemm_tr(T::one(), &design, &u, T::zero());
-        cholesky.solve_mut(&mut w);
-    });
+    for_each_trajectory(
+        &mut weights,
+        CHUNK * d * n,
+        &mut canonical,
+        CHUNK * l * d,
+        |chunk, w, u| {
+            let count = w.len() / (d * n);
+            let first = chunk * CHUNK;
+            let mut f = force[first * l * d..(first + count) * l * d].to_vec();
+            map_samples(config, &endpoints, first, u, &mut f, true, |v, f, out| {
+                frame::solve(scaling, v, f, out)
+            });
+            let u = DMatrixView::from_slice(u, l, count * d);
+            let mut w = DMatrixViewMut::from_slice(w, n, count * d);
+            w.gemm_tr(T::one(), &design, &u, T::zero());
+            cholesky.solve_mut(&mut w);
+        },
+    );
     Ok(weights)
 }

@@ -38,7 +38,11 @@ fn similarity<T: Real>(v: &[T], u: &[T], out: &mut [T], transpose: bool) {
         out[0] = v[0] * u[0];
         return;
     }
-    let (vx, vy) = if transpose { (v[0], -v[1]) } else { (v[0], v[1]) };
+    let (vx, vy) = if transpose {
+        (v[0], -v[1])
+    } else {
+        (v[0], v[1])
+    };
     out[0] = vx * u[0] - vy * u[1];
     out[1] = vy * u[0] + vx * u[1];
 }
@@ -57,7 +61,11 @@ pub fn check_invertible<T: Real>(scaling: Scaling, v: &[T], trajectory: usize) -
     if !is_singular(scaling, v) {
         return Ok(());
     }
-    let which = if scaling == Scaling::Paper { "in a dimension" } else { "" };
+    let which = if scaling == Scaling::Paper {
+        "in a dimension"
+    } else {
+        ""
+    };
     Err(DmpError::Singular(format!(
         "scaling '{scaling}' is singular for trajectory {trajectory}: its goal equals its start \
          {which}; use scaling 'similarity' or 'none'"

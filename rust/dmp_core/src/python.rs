@@ -4,7 +4,9 @@
 //! package converts and checks ranks), runs the numerics with the GIL released, and maps
 //! every error of the crate to `ValueError`.
 
-use numpy::{Element, IntoPyArray, PyArrayDyn, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArrayMethods};
+use numpy::{
+    Element, IntoPyArray, PyArrayDyn, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArrayMethods,
+};
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyTuple;
@@ -93,7 +95,10 @@ macro_rules! by_dtype {
 }
 
 /// A read-only view of `array`; a `TypeError` names it when its dtype is not `T`.
-fn read<'py, T: Float>(array: &Bound<'py, PyAny>, name: &str) -> PyResult<PyReadonlyArrayDyn<'py, T>> {
+fn read<'py, T: Float>(
+    array: &Bound<'py, PyAny>,
+    name: &str,
+) -> PyResult<PyReadonlyArrayDyn<'py, T>> {
     array.extract().map_err(|_| {
         PyTypeError::new_err(format!(
             "{name}: expected a numpy array of {}",
@@ -124,7 +129,11 @@ fn optional_values<'a, T: Float>(
 }
 
 /// A new numpy array of shape `shape` holding `data`.
-fn array<'py, T: Element>(py: Python<'py>, data: Vec<T>, shape: &[usize]) -> PyResult<Bound<'py, PyAny>> {
+fn array<'py, T: Element>(
+    py: Python<'py>,
+    data: Vec<T>,
+    shape: &[usize],
+) -> PyResult<Bound<'py, PyAny>> {
     Ok(data.into_pyarray(py).reshape(shape.to_vec())?.into_any())
 }
 
@@ -165,8 +174,14 @@ fn rollout_typed<'py, T: Float>(
 ) -> PyResult<Bound<'py, PyAny>> {
     let [force, y0, goal, z0, scale] = arrays;
     let force = read::<T>(force.expect("force is required"), "force")?;
-    let (y0, goal) = (read::<T>(y0.expect("y0"), "y0")?, read::<T>(goal.expect("goal"), "goal")?);
-    let (z0, scale) = (read_optional::<T>(z0, "z0")?, read_optional::<T>(scale, "scale")?);
+    let (y0, goal) = (
+        read::<T>(y0.expect("y0"), "y0")?,
+        read::<T>(goal.expect("goal"), "goal")?,
+    );
+    let (z0, scale) = (
+        read_optional::<T>(z0, "z0")?,
+        read_optional::<T>(scale, "scale")?,
+    );
     let input = RolloutInput {
         force: values(&force, "force")?,
         y0: values(&y0, "y0")?,
@@ -243,7 +258,10 @@ fn rollout_adjoint<'py>(
     grad_y: &Bound<'py, PyAny>,
     grad_z: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyAny>> {
-    by_dtype!(force, rollout_adjoint_typed(py, &config.inner, force, scale, grad_y, grad_z))
+    by_dtype!(
+        force,
+        rollout_adjoint_typed(py, &config.inner, force, scale, grad_y, grad_z)
+    )
 }
 
 fn inverse_dynamics_typed<'py, T: Float>(
@@ -254,8 +272,15 @@ fn inverse_dynamics_typed<'py, T: Float>(
     z0: Option<&Bound<'py, PyAny>>,
 ) -> PyResult<Bound<'py, PyAny>> {
     let y = read::<T>(y, "y")?;
-    let (goal, z0) = (read_optional::<T>(goal, "goal")?, read_optional::<T>(z0, "z0")?);
-    let (yv, g, z) = (values(&y, "y")?, optional_values(&goal, "goal")?, optional_values(&z0, "z0")?);
+    let (goal, z0) = (
+        read_optional::<T>(goal, "goal")?,
+        read_optional::<T>(z0, "z0")?,
+    );
+    let (yv, g, z) = (
+        values(&y, "y")?,
+        optional_values(&goal, "goal")?,
+        optional_values(&z0, "z0")?,
+    );
     let force = py.detach(|| crate::rollout::inverse_dynamics(config, yv, g, z))?;
     array(py, force, y.shape())
 }
@@ -292,7 +317,8 @@ fn step_typed<'py, T: Float>(
     let input = StepInput {
         y: values(&y, "y")?,
         z: values(&z, "z")?,
-        k: k.as_slice().map_err(|_| PyValueError::new_err("k: must be C-contiguous"))?,
+        k: k.as_slice()
+            .map_err(|_| PyValueError::new_err("k: must be C-contiguous"))?,
         force: values(&force, "force")?,
         goal: values(&goal, "goal")?,
         scale: optional_values(&scale, "scale")?,
@@ -372,7 +398,10 @@ fn forcing<'py>(
     y0: &Bound<'py, PyAny>,
     goal: &Bound<'py, PyAny>,
 ) -> PyResult<Bound<'py, PyAny>> {
-    by_dtype!(weights, forcing_typed(py, &config.inner, weights, y0, goal, None))
+    by_dtype!(
+        weights,
+        forcing_typed(py, &config.inner, weights, y0, goal, None)
+    )
 }
 
 /// Gradients through `forcing` for `grad_force` `(B, L, d)`: `(d weights, d y0, d goal)`.
@@ -385,7 +414,10 @@ fn forcing_vjp<'py>(
     goal: &Bound<'py, PyAny>,
     grad_force: &Bound<'py, PyAny>,
 ) -> PyResult<Bound<'py, PyAny>> {
-    by_dtype!(weights, forcing_typed(py, &config.inner, weights, y0, goal, Some(grad_force)))
+    by_dtype!(
+        weights,
+        forcing_typed(py, &config.inner, weights, y0, goal, Some(grad_force))
+    )
 }
 
 fn fit_weights_typed<'py, T: Float>(
@@ -422,7 +454,9 @@ fn via_typed<'py, T: Float>(
     let grad = read_optional::<T>(grad, "grad")?;
     let (ys, ps) = (y.shape().to_vec(), points.shape().to_vec());
     if ys.len() != 3 || ps.len() != 3 {
-        return Err(PyValueError::new_err("y must be (B, L, d) and points (P, M, d)"));
+        return Err(PyValueError::new_err(
+            "y must be (B, L, d) and points (P, M, d)",
+        ));
     }
     let input = ViaInput {
         y: values(&y, "y")?,
@@ -438,7 +472,10 @@ fn via_typed<'py, T: Float>(
         }
         Some(g) => {
             let grads = py.detach(|| crate::via::via_point_distance_vjp(&input, g))?;
-            let items = vec![array(py, grads.y, &ys)?, array(py, grads.points, &[ys[0], ps[1], ps[2]])?];
+            let items = vec![
+                array(py, grads.y, &ys)?,
+                array(py, grads.points, &[ys[0], ps[1], ps[2]])?,
+            ];
             tuple(py, items)
         }
     }

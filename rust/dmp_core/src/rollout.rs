@@ -29,8 +29,13 @@ impl<T: Real> StepGains<T> {
 }
 
 /// The number of items in `values` when each has `item_len` values; an error names the array.
-pub(crate) fn batch_size<T>(name: &'static str, values: &[T], item_len: usize, shape: &str) -> Result<usize> {
-    if item_len > 0 && values.len() % item_len == 0 {
+pub(crate) fn batch_size<T>(
+    name: &'static str,
+    values: &[T],
+    item_len: usize,
+    shape: &str,
+) -> Result<usize> {
+    if item_len > 0 && values.len().is_multiple_of(item_len) {
         Ok(values.len() / item_len)
     } else {
         Err(DmpError::Shape {
@@ -44,7 +49,11 @@ pub(crate) fn batch_size<T>(name: &'static str, values: &[T], item_len: usize, s
 }
 
 /// Checks an optional `(B, d)` array.
-fn check_optional<T: Real>(name: &'static str, values: Option<&[T]>, expected: usize) -> Result<()> {
+fn check_optional<T: Real>(
+    name: &'static str,
+    values: Option<&[T]>,
+    expected: usize,
+) -> Result<()> {
     values.map_or(Ok(()), |v| check_array(name, v, expected, "(B, d)"))
 }
 
@@ -90,61 +99,87 @@ pub struct Trajectories<T> {
     pub z: Option<Vec<T>>,
 }
 
-/// Integrates one trajectory; `z` holds `(L, d)` values when `z_stride == d`, or only the
-/// current `(d,)` state when `z_stride == 0`.
-#[allow(clippy::too_many_arguments)]
-#[inline]
-fn integrate<T: Real>(
+/// One trajectory's arrays for [`integrate`]: rows of width `d`, of which a kernel works on
+/// the columns `first..first + D`.
+struct Lanes<'a, T> {
+    force: &'a [T],
+    y0: &'a [T],
+    z0: &'a [T],
+    goal: &'a [T],
+    scale: &'a [T],
+}
+
+/// Integrates the columns `first..first + D` of one trajectory with its state in
+/// registers. `y` is `(L, d)`; `z` is `(L, d)` when requested.
+#[inline(always)]
+fn integrate_lanes<T: Real, const D: usize>(
     gains: StepGains<T>,
-    force: &[T],
-    y0: &[T],
-    z0: &[T],
-    goal: &[T],
-    scale: &[T],
+    input: &Lanes<T>,
+    first: usize,
     y: &mut [T],
-    z: &mut [T],
-    z_stride: usize,
+    mut z: Option<&mut [T]>,
 ) {
-    let d = y0.len();
-    y[..d].copy_from_slice(y0);
-    z[..d].copy_from_slice(z0);
+    let d = input.y0.len();
+    let lane = |v: &[T]| -> [T; D] { std::array::from_fn(|j| v[first + j]) };
+    let (mut yk, mut zk, goal) = (lane(input.y0), lane(input.z0), lane(input.goal));
+    let force_gain = lane(input.scale).map(|s| gains.gain * s);
+    let store = |out: &mut [T], k: usize, v: &[T; D]| {
+        out[k * d + first..k * d + first + D].copy_from_slice(v)
+    };
+    store(y, 0, &yk);
+    if let Some(z) = z.as_deref_mut() {
+        store(z, 0, &zk);
+    }
     let steps = y.len() / d;
     for k in 0..steps - 1 {
-        let (now, next) = (k * d, (k + 1) * d);
-        let (z_now, z_next) = (k * z_stride, (k + 1) * z_stride);
-        for j in 0..d {
-            let z_new = gains.decay * z[z_now + j]
-                + gains.spring * (goal[j] - y[now + j])
-                + gains.gain * scale[j] * force[now + j];
-            z[z_next + j] = z_new;
-            y[next + j] = y[now + j] + gains.gain * z_new;
+        let f = &input.force[k * d + first..k * d + first + D];
+        for j in 0..D {
+            zk[j] = gains.decay * zk[j] + gains.spring * (goal[j] - yk[j]) + force_gain[j] * f[j];
+            yk[j] += gains.gain * zk[j];
+        }
+        store(y, k + 1, &yk);
+        if let Some(z) = z.as_deref_mut() {
+            store(z, k + 1, &zk);
+        }
+    }
+}
+
+/// Integrates one trajectory `(L, d)`, two dimensions at a time.
+#[inline]
+fn integrate<T: Real>(gains: StepGains<T>, input: &Lanes<T>, y: &mut [T], mut z: Option<&mut [T]>) {
+    let d = input.y0.len();
+    for first in (0..d).step_by(2) {
+        if first + 2 <= d {
+            integrate_lanes::<T, 2>(gains, input, first, y, z.as_deref_mut());
+        } else {
+            integrate_lanes::<T, 1>(gains, input, first, y, z.as_deref_mut());
         }
     }
 }
 
 /// Rolls out a batch of force sequences (semi-implicit Euler of `docs/dynamics.md`).
-pub fn rollout<T: Real>(config: &DmpConfig, input: &RolloutInput<T>, with_z: bool) -> Result<Trajectories<T>> {
+pub fn rollout<T: Real>(
+    config: &DmpConfig,
+    input: &RolloutInput<T>,
+    with_z: bool,
+) -> Result<Trajectories<T>> {
     config.validate()?;
     let batch = input.validate(config)?;
     let (d, len) = (config.n_dims, config.trajectory_len());
     let gains = StepGains::new(config);
     let (zeros, ones) = (vec![T::zero(); d], vec![T::one(); d]);
     let mut y = vec![T::zero(); batch * len];
-    let z_len = if with_z { len } else { d };
-    let mut z = vec![T::zero(); batch * z_len];
-    let z_stride = if with_z { d } else { 0 };
+    let lanes = |b: usize| Lanes {
+        force: &input.force[b * len..(b + 1) * len],
+        y0: &input.y0[b * d..(b + 1) * d],
+        z0: row(input.z0, &zeros, b, d),
+        goal: &input.goal[b * d..(b + 1) * d],
+        scale: row(input.scale, &ones, b, d),
+    };
+    let mut z = vec![T::zero(); if with_z { batch * len } else { batch }];
+    let z_len = if with_z { len } else { 1 };
     for_each_trajectory(&mut y, len, &mut z, z_len, |b, y_b, z_b| {
-        integrate(
-            gains,
-            &input.force[b * len..(b + 1) * len],
-            &input.y0[b * d..(b + 1) * d],
-            row(input.z0, &zeros, b, d),
-            &input.goal[b * d..(b + 1) * d],
-            row(input.scale, &ones, b, d),
-            y_b,
-            z_b,
-            z_stride,
-        );
+        integrate(gains, &lanes(b), y_b, with_z.then_some(z_b));
     });
     Ok(Trajectories {
         y,
@@ -218,7 +253,11 @@ pub struct StepState<T> {
 }
 
 /// Advances every state by `n_steps` steps of the recurrence (closed-loop execution).
-pub fn step<T: Real>(config: &DmpConfig, input: &StepInput<T>, n_steps: u64) -> Result<StepState<T>> {
+pub fn step<T: Real>(
+    config: &DmpConfig,
+    input: &StepInput<T>,
+    n_steps: u64,
+) -> Result<StepState<T>> {
     config.validate()?;
     let (d, len) = (config.n_dims, config.trajectory_len());
     let batch = batch_size("y", input.y, d, "(B, d)")?;
@@ -230,7 +269,10 @@ pub fn step<T: Real>(config: &DmpConfig, input: &StepInput<T>, n_steps: u64) -> 
     if input.k.len() != batch {
         return Err(DmpError::Shape {
             name: "k",
-            message: format!("expected {batch} step indices (shape (B,)), got {}", input.k.len()),
+            message: format!(
+                "expected {batch} step indices (shape (B,)), got {}",
+                input.k.len()
+            ),
         });
     }
     let gains = StepGains::<T>::new(config);
@@ -320,7 +362,11 @@ pub fn rollout_adjoint<T: Real>(
                 g_goal[j] += gains.spring * lz_next;
                 g_scale[j] += gains.gain * f[i] * lz_next;
                 lam_y[j] += gy[i] - gains.spring * lz_next;
-                let through_y = if k > 0 { gains.gain * lam_y[j] } else { T::zero() };
+                let through_y = if k > 0 {
+                    gains.gain * lam_y[j]
+                } else {
+                    T::zero()
+                };
                 lam_z[j] = gz.map_or(T::zero(), |gz| gz[i]) + gains.decay * lz_next + through_y;
             }
         }

@@ -22,14 +22,24 @@ impl<T: Real> ViaInput<'_, T> {
         let (l, d, m) = (self.n_steps, self.n_dims, self.n_points);
         let shape = |name: &'static str, message: String| Err(DmpError::Shape { name, message });
         if l < 2 || d == 0 {
-            return shape("y", format!("needs at least 2 samples of at least 1 dimension, got L = {l}, d = {d}"));
+            return shape(
+                "y",
+                format!("needs at least 2 samples of at least 1 dimension, got L = {l}, d = {d}"),
+            );
         }
-        if self.y.len() % (l * d) != 0 {
-            return shape("y", format!("expected a multiple of {} values (shape (B, L, d))", l * d));
+        if !self.y.len().is_multiple_of(l * d) {
+            return shape(
+                "y",
+                format!("expected a multiple of {} values (shape (B, L, d))", l * d),
+            );
         }
         let batch = self.y.len() / (l * d);
-        let sets = if m == 0 { 0 } else { self.points.len() / (m * d) };
-        if m == 0 || self.points.len() % (m * d) != 0 || !(sets == 1 || sets == batch) {
+        let sets = if m == 0 {
+            0
+        } else {
+            self.points.len() / (m * d)
+        };
+        if m == 0 || !self.points.len().is_multiple_of(m * d) || !(sets == 1 || sets == batch) {
             return shape(
                 "points",
                 format!("expected shape (M, d) or (B, M, d) with B = {batch}, d = {d}, M >= 1"),
@@ -43,7 +53,11 @@ impl<T: Real> ViaInput<'_, T> {
     /// The `m`-th point of trajectory `b`, `(d,)`.
     fn point(&self, b: usize, m: usize) -> &[T] {
         let d = self.n_dims;
-        let set = if self.points.len() == self.n_points * d { 0 } else { b };
+        let set = if self.points.len() == self.n_points * d {
+            0
+        } else {
+            b
+        };
         let at = (set * self.n_points + m) * d;
         &self.points[at..at + d]
     }
@@ -150,7 +164,13 @@ mod tests {
     use super::*;
 
     fn input<'a>(y: &'a [f64], points: &'a [f64], m: usize) -> ViaInput<'a, f64> {
-        ViaInput { y, n_steps: y.len() / 2, n_dims: 2, points, n_points: m }
+        ViaInput {
+            y,
+            n_steps: y.len() / 2,
+            n_dims: 2,
+            points,
+            n_points: m,
+        }
     }
 
     #[test]
@@ -187,7 +207,11 @@ mod tests {
             plus[i] += h;
             minus[i] -= h;
             let fd = (loss(&y, &plus) - loss(&y, &minus)) / (2.0 * h);
-            assert!((fd - g.points[i]).abs() < 1e-7, "p[{i}]: {fd} vs {}", g.points[i]);
+            assert!(
+                (fd - g.points[i]).abs() < 1e-7,
+                "p[{i}]: {fd} vs {}",
+                g.points[i]
+            );
         }
     }
 

@@ -1,0 +1,495 @@
+"""Readers and writers of trajectory data sets.
+
+Every reader returns :class:`LabelledTrajectories`, the three fields of a
+:class:`~cvae_dmp.data.Dataset`, so that ``Dataset(*load_xxx(...))`` builds one. Readers of
+external formats (MNIST strokes, the authors' digits, LASA) resample every trajectory to
+``n_steps`` points and normalise it to ``[0, 1]`` (``normalize="per_axis"`` by default;
+``None`` keeps the source's units). The project's own formats (npz, csv) store the
+trajectories as they are and load them unchanged unless asked to normalise.
+
+The npz layout
+    ``trajectories`` float (B, L, d); ``labels`` (B,) either integers indexing
+    ``task_names`` or task names (str); ``task_names`` (K,) str, optional. Without
+    ``task_names``, string labels name the tasks in order of first appearance and integer
+    labels ``0 .. K-1`` are named ``"0" .. "K-1"``.
+
+The csv layout
+    A header ``trajectory,task,t,<coordinate columns>`` and one row per sample:
+    ``trajectory`` an identifier, ``task`` the task name, ``t`` the sample's time, then one
+    column per dimension (written as ``x,y`` for d = 2, ``x,y,z`` for d = 3, ``x0,x1,...``
+    otherwise; any names are read). A trajectory's rows are ordered by ``t``; trajectories
+    and tasks are numbered in order of first appearance, so a task without trajectories
+    is not stored.
+"""
+
+from __future__ import annotations
+
+import csv
+import os
+from collections.abc import Sequence
+from pathlib import Path
+from typing import NamedTuple
+
+import numpy as np
+import scipy.io
+
+from .preprocessing import NormalizeMode, ResampleBy, normalize_unit_box, resample, smooth
+from .synthetic import DIGITS, synthetic_digits
+
+PathLike = str | os.PathLike[str]
+
+_CSV_FIXED_COLUMNS = ("trajectory", "task", "t")
+
+
+class LabelledTrajectories(NamedTuple):
+    """Trajectories with task labels, as returned by the readers.
+
+    Attributes
+    ----------
+    trajectories : ndarray, shape (B, L, d)
+        The trajectories.
+    labels : ndarray, shape (B,)
+        Index into ``task_names`` of each trajectory (int64).
+    task_names : tuple of str, length K
+        The tasks' names.
+    """
+
+    trajectories: np.ndarray
+    labels: np.ndarray
+    task_names: tuple[str, ...]
+
+
+def load_builtin(
+    digits: Sequence[str] = DIGITS,
+    n_per_task: int = 20,
+    n_steps: int = 100,
+    seed: int = 0,
+    normalize: NormalizeMode | None = "per_axis",
+) -> LabelledTrajectories:
+    """Generate the built-in synthetic handwritten digits.
+
+    Parameters
+    ----------
+    digits : sequence of str
+        Digits among ``"0"`` ... ``"9"``; they name the tasks, in this order.
+    n_per_task : int
+        Demonstrations per digit.
+    n_steps : int
+        Time samples per trajectory.
+    seed : int
+        Seed of the generator (see :func:`~cvae_dmp.data.synthetic_digits`).
+    normalize : {"per_axis", "uniform"} or None
+        Normalisation (see :func:`~cvae_dmp.data.normalize_unit_box`); None keeps the
+        generator's unit-square coordinates.
+
+    Returns
+    -------
+    LabelledTrajectories
+        ``trajectories`` of shape (len(digits) * n_per_task, n_steps, 2).
+    """
+    trajectories, labels = synthetic_digits(digits, n_per_task, n_steps, seed)
+    return LabelledTrajectories(_normalized(trajectories, normalize), labels, tuple(digits))
+
+
+def load_smnist(
+    path: PathLike,
+    digits: Sequence[str] | None = None,
+    n_per_task: int | None = None,
+    n_steps: int = 100,
+    seed: int = 0,
+    normalize: NormalizeMode | None = "per_axis",
+    smoothing: float = 2.0,
+) -> LabelledTrajectories:
+    """Read MNIST pen-stroke sequences from the digit-stroke npz layout.
+
+    The file holds ``points`` int (P, 4) rows ``x, y, eos, eod`` in the 28 x 28 MNIST
+    frame (y down), ``offsets`` int (N + 1,) delimiting sequence ``i`` as
+    ``points[offsets[i]:offsets[i + 1]]`` and ``labels`` int (N,) the digits. The strokes of
+    a digit are joined in their order into one path (a pen lift becomes a straight
+    connecting segment), y is flipped to point up, and the path is resampled at equal
+    arclength (the sequences carry no timing) and smoothed.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The npz file.
+    digits : sequence of str, optional
+        Digits to read, in this order; default all digits in the file, ascending.
+    n_per_task : int, optional
+        Sequences per digit, drawn at random without replacement (kept in file order);
+        default all of them.
+    n_steps : int
+        Points per trajectory.
+    seed : int
+        Seed of the draw of ``n_per_task`` sequences.
+    normalize : {"per_axis", "uniform"} or None
+        Normalisation of each trajectory; None keeps pixel units.
+    smoothing : float
+        Standard deviation, in resampled points, of a Gaussian filter along the path that
+        rounds off the pixel staircase of the thinned MNIST strokes; 0 disables it.
+
+    Returns
+    -------
+    LabelledTrajectories
+        ``trajectories`` of shape (B, n_steps, 2), grouped by digit.
+
+    Raises
+    ------
+    ValueError
+        If the file lacks a key, a digit is not in the file, or ``n_per_task`` exceeds
+        the sequences of a digit.
+    """
+    with np.load(path) as data:
+        _require_keys(data, ("points", "offsets", "labels"), path)
+        points = data["points"][:, :2].astype(np.float64)
+        offsets = data["offsets"]
+        file_labels = data["labels"].astype(np.int64)
+    present = tuple(str(digit) for digit in np.unique(file_labels))
+    names = present if digits is None else tuple(digits)
+    missing = [name for name in names if name not in present]
+    if missing:
+        raise ValueError(f"digits {missing} are not in {path}; it has {list(present)}")
+    rng = np.random.default_rng(seed)
+    paths, labels = [], []
+    for task, name in enumerate(names):
+        chosen = np.flatnonzero(file_labels == int(name))
+        if n_per_task is not None:
+            if n_per_task > len(chosen):
+                raise ValueError(
+                    f"n_per_task = {n_per_task} but {path} has {len(chosen)} of digit {name}"
+                )
+            chosen = np.sort(rng.choice(chosen, size=n_per_task, replace=False))
+        for index in chosen:
+            stroke = points[offsets[index] : offsets[index + 1]] * np.array([1.0, -1.0])
+            paths.append(smooth(resample(stroke, n_steps, by="arclength"), smoothing))
+        labels += [task] * len(chosen)
+    return LabelledTrajectories(
+        _normalized(np.stack(paths), normalize), np.array(labels, dtype=np.int64), names
+    )
+
+
+def load_author_digits(
+    directory: PathLike,
+    digits: Sequence[str] = ("1", "2", "3", "7"),
+    n_steps: int = 100,
+    normalize: NormalizeMode | None = "per_axis",
+    by: ResampleBy = "index",
+) -> LabelledTrajectories:
+    """Read the paper authors' demonstrations, one ``<digit>.txt`` file per digit.
+
+    Each line of a file is ``x,y`` in pixels. The authors' orientation is applied: rotate
+    by +90 degrees, ``(x, y) -> (-y, x)``, then negate x, which together give
+    ``(y, x)``; the digits then stand upright.
+
+    Parameters
+    ----------
+    directory : str or os.PathLike
+        Folder holding the ``.txt`` files.
+    digits : sequence of str
+        Digits to read (file stems), in this order; each is one task with one trajectory.
+    n_steps : int
+        Points per trajectory.
+    normalize : {"per_axis", "uniform"} or None
+        Normalisation of each trajectory; None keeps pixel units.
+    by : {"index", "arclength"}
+        Resampling; the files are sampled at a fixed rate, so ``"index"`` keeps the
+        writer's speed.
+
+    Returns
+    -------
+    LabelledTrajectories
+        ``trajectories`` of shape (len(digits), n_steps, 2).
+
+    Raises
+    ------
+    FileNotFoundError
+        If a digit's file is missing.
+    ValueError
+        If a file does not hold rows of two numbers.
+    """
+    paths = []
+    for name in digits:
+        file = Path(directory) / f"{name}.txt"
+        points = np.loadtxt(file, delimiter=",", ndmin=2)
+        if points.shape[1] != 2 or points.shape[0] == 0:
+            raise ValueError(f"{file} must hold lines 'x,y'; got an array of shape {points.shape}")
+        paths.append(resample(points[:, ::-1], n_steps, by=by))
+    names = tuple(digits)
+    labels = np.arange(len(names), dtype=np.int64)
+    return LabelledTrajectories(_normalized(np.stack(paths), normalize), labels, names)
+
+
+def load_lasa(
+    paths: PathLike | Sequence[PathLike],
+    n_steps: int = 100,
+    normalize: NormalizeMode | None = "per_axis",
+    by: ResampleBy = "index",
+) -> LabelledTrajectories:
+    """Read LASA handwriting shapes, one ``.mat`` file per task.
+
+    A file holds a cell array ``demos`` of structs, each with a field ``pos`` of shape
+    (d, n) (d = 2 in the LASA set, n samples at a fixed rate). A task is named by its file's
+    stem (``CShape.mat`` -> ``"CShape"``).
+
+    Parameters
+    ----------
+    paths : str or os.PathLike, or a sequence of them
+        ``.mat`` files, or one folder whose ``*.mat`` files are read in name order.
+    n_steps : int
+        Points per trajectory.
+    normalize : {"per_axis", "uniform"} or None
+        Normalisation of each trajectory; None keeps the recorded units.
+    by : {"index", "arclength"}
+        Resampling; ``"index"`` keeps the recorded speed.
+
+    Returns
+    -------
+    LabelledTrajectories
+        ``trajectories`` of shape (total demos, n_steps, d), grouped by file.
+
+    Raises
+    ------
+    ValueError
+        If no file is given or found, two files share a stem, a file lacks ``demos`` or
+        a demo ``pos``, or the demos differ in dimension.
+    """
+    if isinstance(paths, str | os.PathLike) and Path(paths).is_dir():
+        files = sorted(Path(paths).glob("*.mat"))
+    elif isinstance(paths, str | os.PathLike):
+        files = [Path(paths)]
+    else:
+        files = [Path(path) for path in paths]
+    if not files:
+        raise ValueError(f"no .mat files in {paths}")
+    names = tuple(file.stem for file in files)
+    if len(set(names)) != len(names):
+        raise ValueError(f"task names (file stems) must be distinct, got {list(names)}")
+    trajectories, labels = [], []
+    for task, file in enumerate(files):
+        demos = _lasa_positions(file)
+        trajectories += [resample(position, n_steps, by=by) for position in demos]
+        labels += [task] * len(demos)
+    if len({trajectory.shape for trajectory in trajectories}) != 1:
+        raise ValueError(f"demos in {[str(file) for file in files]} differ in dimension")
+    return LabelledTrajectories(
+        _normalized(np.stack(trajectories), normalize), np.array(labels, dtype=np.int64), names
+    )
+
+
+def _lasa_positions(file: Path) -> list[np.ndarray]:
+    """The positions of the demos in a LASA ``.mat`` file, each of shape (n, d)."""
+    variables = scipy.io.loadmat(file, squeeze_me=True, struct_as_record=False)
+    if "demos" not in variables:
+        found = sorted(name for name in variables if not name.startswith("__"))
+        raise ValueError(f"{file} has no variable 'demos'; it has {found}")
+    positions = []
+    for demo in np.atleast_1d(variables["demos"]):
+        position = getattr(demo, "pos", None)
+        if position is None or np.ndim(position) != 2:
+            raise ValueError(f"every demo in {file} needs a field 'pos' of shape (d, n)")
+        positions.append(np.asarray(position, dtype=np.float64).T)
+    if not positions:
+        raise ValueError(f"{file} has no demos")
+    return positions
+
+
+def load_npz(path: PathLike, normalize: NormalizeMode | None = None) -> LabelledTrajectories:
+    """Read trajectories in the npz layout (see the module's documentation).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The npz file.
+    normalize : {"per_axis", "uniform"} or None
+        Normalisation; None (default) keeps the stored values.
+
+    Returns
+    -------
+    LabelledTrajectories
+        ``trajectories`` of shape (B, L, d) as stored.
+
+    Raises
+    ------
+    ValueError
+        If ``trajectories`` or ``labels`` is missing, or a string label is not in
+        ``task_names``.
+    """
+    with np.load(path, allow_pickle=False) as data:
+        _require_keys(data, ("trajectories", "labels"), path)
+        trajectories = data["trajectories"]
+        stored = data["labels"]
+        given_names = (
+            tuple(str(name) for name in data["task_names"]) if "task_names" in data else None
+        )
+    if stored.dtype.kind in "US":
+        label_names = stored.astype(str).tolist()
+        names = _names_in_order(label_names) if given_names is None else given_names
+        labels = _label_indices(label_names, names, path)
+    else:
+        labels = stored
+        if given_names is not None:
+            names = given_names
+        else:
+            names = tuple(str(task) for task in range(int(stored.max(initial=-1)) + 1))
+    return LabelledTrajectories(_normalized(trajectories, normalize), labels, names)
+
+
+def save_npz(
+    path: PathLike, trajectories: np.ndarray, labels: np.ndarray, task_names: Sequence[str]
+) -> None:
+    """Write trajectories in the npz layout, with integer labels and ``task_names``.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The file to write, used as given (no ``.npz`` is appended).
+    trajectories : ndarray, shape (B, L, d)
+        The trajectories.
+    labels : ndarray, shape (B,)
+        Index into ``task_names`` of each trajectory.
+    task_names : sequence of str, length K
+        The tasks' names.
+    """
+    with open(path, "wb") as file:
+        np.savez(
+            file,
+            trajectories=np.asarray(trajectories),
+            labels=np.asarray(labels, dtype=np.int64),
+            task_names=np.array(list(task_names), dtype=str),
+        )
+
+
+def load_csv(
+    path: PathLike,
+    n_steps: int | None = None,
+    normalize: NormalizeMode | None = None,
+    by: ResampleBy = "index",
+) -> LabelledTrajectories:
+    """Read trajectories in the csv layout (see the module's documentation).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The csv file.
+    n_steps : int, optional
+        Resample every trajectory to this many points; by default all trajectories must
+        have the same number of rows, which becomes L.
+    normalize : {"per_axis", "uniform"} or None
+        Normalisation; None (default) keeps the stored values.
+    by : {"index", "arclength"}
+        Resampling used with ``n_steps``.
+
+    Returns
+    -------
+    LabelledTrajectories
+        ``trajectories`` of shape (B, L, d), in order of first appearance.
+
+    Raises
+    ------
+    ValueError
+        If the header is not ``trajectory,task,t,...`` with at least one coordinate
+        column, a row has the wrong number of fields or a non-number, the file has no
+        rows, a trajectory changes task, or lengths differ without ``n_steps``.
+    """
+    samples: dict[str, list[tuple[float, list[float]]]] = {}
+    task_of: dict[str, str] = {}
+    with open(path, newline="") as file:
+        reader = csv.reader(file)
+        header = next(reader, [])
+        if tuple(header[:3]) != _CSV_FIXED_COLUMNS or len(header) < 4:
+            raise ValueError(
+                f"{path}: the header must be 'trajectory,task,t,' and coordinate columns, "
+                f"got {header}"
+            )
+        for row in reader:
+            if len(row) != len(header):
+                raise ValueError(
+                    f"{path}, line {reader.line_num}: expected {len(header)} fields, got {len(row)}"
+                )
+            trajectory, task = row[0], row[1]
+            if task_of.setdefault(trajectory, task) != task:
+                raise ValueError(
+                    f"{path}, line {reader.line_num}: trajectory {trajectory} changes task "
+                    f"from {task_of[trajectory]!r} to {task!r}"
+                )
+            try:
+                values = [float(value) for value in row[2:]]
+            except ValueError as error:
+                raise ValueError(f"{path}, line {reader.line_num}: {error}") from None
+            samples.setdefault(trajectory, []).append((values[0], values[1:]))
+    if not samples:
+        raise ValueError(f"{path} has no rows")
+    paths = [
+        np.array([point for _, point in sorted(rows, key=lambda row: row[0])])
+        for rows in samples.values()
+    ]
+    if n_steps is not None:
+        paths = [resample(points, n_steps, by=by) for points in paths]
+    elif len({len(points) for points in paths}) != 1:
+        raise ValueError(
+            f"{path}: trajectories differ in length "
+            f"({sorted({len(points) for points in paths})}); pass n_steps to resample them"
+        )
+    names = _names_in_order(list(task_of.values()))
+    labels = _label_indices(list(task_of.values()), names, path)
+    return LabelledTrajectories(_normalized(np.stack(paths), normalize), labels, names)
+
+
+def save_csv(
+    path: PathLike, trajectories: np.ndarray, labels: np.ndarray, task_names: Sequence[str]
+) -> None:
+    """Write trajectories in the csv layout, with times ``t = linspace(0, 1, L)``.
+
+    Values are written at full precision (Python's shortest round-trip repr).
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The file to write.
+    trajectories : ndarray, shape (B, L, d)
+        The trajectories.
+    labels : ndarray, shape (B,)
+        Index into ``task_names`` of each trajectory.
+    task_names : sequence of str, length K
+        The tasks' names.
+    """
+    trajectories = np.asarray(trajectories, dtype=np.float64)
+    n_dims = trajectories.shape[2]
+    if n_dims <= 3:
+        coordinates = ["x", "y", "z"][:n_dims]
+    else:
+        coordinates = [f"x{axis}" for axis in range(n_dims)]
+    times = np.linspace(0.0, 1.0, trajectories.shape[1]).tolist()
+    with open(path, "w", newline="") as file:
+        writer = csv.writer(file)
+        writer.writerow([*_CSV_FIXED_COLUMNS, *coordinates])
+        for index, (trajectory, label) in enumerate(zip(trajectories, labels, strict=True)):
+            task = task_names[int(label)]
+            for time, point in zip(times, trajectory.tolist(), strict=True):
+                writer.writerow([index, task, time, *point])
+
+
+def _normalized(trajectories: np.ndarray, mode: NormalizeMode | None) -> np.ndarray:
+    """``trajectories`` (B, L, d) normalised by ``mode``, or unchanged for None."""
+    return trajectories if mode is None else normalize_unit_box(trajectories, mode)
+
+
+def _require_keys(data: np.lib.npyio.NpzFile, keys: Sequence[str], path: PathLike) -> None:
+    """Raise ValueError naming the keys of ``keys`` that the npz ``data`` lacks."""
+    missing = [key for key in keys if key not in data]
+    if missing:
+        raise ValueError(f"{path} lacks {missing}; it has {sorted(data.files)}")
+
+
+def _names_in_order(labels: Sequence[str]) -> tuple[str, ...]:
+    """The distinct values of ``labels`` in order of first appearance."""
+    return tuple(dict.fromkeys(labels))
+
+
+def _label_indices(labels: Sequence[str], names: tuple[str, ...], path: PathLike) -> np.ndarray:
+    """Index into ``names`` of every label, shape (len(labels),) int64."""
+    index = {name: task for task, name in enumerate(names)}
+    unknown = sorted(set(labels) - set(index))
+    if unknown:
+        raise ValueError(f"{path}: labels {unknown} are not in task_names {list(names)}")
+    return np.array([index[label] for label in labels], dtype=np.int64)
