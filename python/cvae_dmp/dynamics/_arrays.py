@@ -9,14 +9,20 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any, Union
+from typing import Any
 
 import numpy as np
 import torch
 
-Array = Union[np.ndarray, torch.Tensor]
+Array = np.ndarray | torch.Tensor
 
 FLOAT_DTYPES = {np.dtype(np.float32): torch.float32, np.dtype(np.float64): torch.float64}
+NUMPY_DTYPES = {v: k for k, v in FLOAT_DTYPES.items()}
+
+
+def _is_tensor(value: Any) -> bool:
+    # ``type(...) is`` first: isinstance against torch.Tensor is slow on the hot path.
+    return value is not None and type(value) is not np.ndarray and isinstance(value, torch.Tensor)
 
 
 @dataclass(frozen=True)
@@ -43,8 +49,8 @@ class Prepared:
 
 
 def _dtype_of(name: str, value: Any) -> np.dtype:
-    if isinstance(value, torch.Tensor):
-        dtype = {v: k for k, v in FLOAT_DTYPES.items()}.get(value.dtype)
+    if _is_tensor(value):
+        dtype = NUMPY_DTYPES.get(value.dtype)
         if dtype is None:
             raise TypeError(f"{name}: expected a float32 or float64 tensor, got {value.dtype}")
         return dtype
@@ -60,14 +66,14 @@ def _convert(name: str, value: Any, dtype: np.dtype, use_torch: bool) -> Array:
     Arrays and tensors must already be float32 or float64 (they are cast to ``dtype``);
     Python numbers and sequences are read as ``dtype``.
     """
-    if isinstance(value, (np.ndarray, torch.Tensor)):
+    if type(value) is np.ndarray or _is_tensor(value):
         _dtype_of(name, value)
     else:
         try:
             value = np.asarray(value, dtype=dtype)
         except (TypeError, ValueError):
             raise TypeError(f"{name}: expected an array of real numbers, got {value!r}") from None
-    if isinstance(value, torch.Tensor):
+    if _is_tensor(value):
         return value.to(FLOAT_DTYPES[dtype]) if use_torch else value.detach().cpu().numpy()
     array = value.astype(dtype, copy=False)
     return torch.from_numpy(np.ascontiguousarray(array)) if use_torch else array
@@ -75,7 +81,9 @@ def _convert(name: str, value: Any, dtype: np.dtype, use_torch: bool) -> Array:
 
 def _check_trailing(spec: Spec, value: Array, expected: Sequence[int | None]) -> None:
     actual = tuple(value.shape[value.ndim - len(expected) :])
-    if any(e is not None and a != e for a, e in zip(actual, expected)):
+    if actual != expected and any(
+        e is not None and a != e for a, e in zip(actual, expected, strict=True)
+    ):
         wanted = ", ".join("*" if e is None else str(e) for e in expected)
         raise ValueError(
             f"{spec.name}: expected trailing shape ({wanted}), got shape {tuple(value.shape)}"
@@ -101,11 +109,10 @@ def prepare(main: Spec, main_value: Any, others: dict[Spec, Any]) -> Prepared:
         The arrays by name, batched, of one kind (torch if any argument is a tensor) and the
         dtype of the main argument.
     """
-    values = [main_value, *others.values()]
-    use_torch = any(isinstance(v, torch.Tensor) for v in values)
+    use_torch = _is_tensor(main_value) or any(_is_tensor(v) for v in others.values())
     if main_value is None:
         raise TypeError(f"{main.name}: expected an array, got None")
-    if not isinstance(main_value, (np.ndarray, torch.Tensor)):
+    if type(main_value) is not np.ndarray and not _is_tensor(main_value):
         main_value = np.asarray(main_value, dtype=np.float64)
     dtype = _dtype_of(main.name, main_value)
     head = _convert(main.name, main_value, dtype, use_torch)
@@ -128,8 +135,10 @@ def prepare(main: Spec, main_value: Any, others: dict[Spec, Any]) -> Prepared:
         array = _convert(spec.name, value, dtype, use_torch)
         rank = len(spec.shape)
         if array.ndim == rank:
-            array = array.expand(batch, *array.shape) if use_torch else np.broadcast_to(
-                array, (batch, *array.shape)
+            array = (
+                array.expand(batch, *array.shape)
+                if use_torch
+                else np.broadcast_to(array, (batch, *array.shape))
             )
         elif array.ndim != rank + 1 or array.shape[0] != batch:
             raise ValueError(
@@ -145,7 +154,7 @@ def to_numpy(value: Array | None) -> np.ndarray | None:
     """A C-contiguous numpy view or copy of ``value`` (``None`` stays ``None``)."""
     if value is None:
         return None
-    if isinstance(value, torch.Tensor):
+    if _is_tensor(value):
         value = value.detach().cpu().numpy()
     return np.ascontiguousarray(value)
 

@@ -78,9 +78,7 @@ class DMPConfig:
                 raise TypeError(f"DMPConfig.{name} must be a real number, got {value!r}")
             object.__setattr__(self, name, float(value))
         if self.scaling not in SCALINGS:
-            raise ValueError(
-                f"DMPConfig.scaling must be one of {SCALINGS}, got {self.scaling!r}"
-            )
+            raise ValueError(f"DMPConfig.scaling must be one of {SCALINGS}, got {self.scaling!r}")
         core_config(self)
 
     @property

@@ -9,6 +9,8 @@ their backward passes being the exact adjoints computed in Rust.
 
 from __future__ import annotations
 
+from functools import lru_cache
+
 import numpy as np
 import torch
 
@@ -33,10 +35,12 @@ def _check_config(config: object) -> DMPConfig:
     return config
 
 
+@lru_cache(maxsize=256)
 def _row(config: DMPConfig, name: str) -> Spec:
     return Spec(name, (config.n_dims,))
 
 
+@lru_cache(maxsize=256)
 def _trajectory(config: DMPConfig, name: str) -> Spec:
     return Spec(name, (config.n_steps, config.n_dims))
 
@@ -77,8 +81,10 @@ def rollout(
     call = prepare(
         _trajectory(config, "force"),
         force,
-        {_row(config, name): value for name, value in
-         (("y0", y0), ("goal", goal), ("z0", z0), ("scale", scale))},
+        {
+            _row(config, name): value
+            for name, value in (("y0", y0), ("goal", goal), ("z0", z0), ("scale", scale))
+        },
     )
     a = call.arrays
     args = (a["force"], a["y0"], a["goal"], a["z0"], a["scale"])
@@ -252,8 +258,10 @@ def step(
     call = prepare(
         _trajectory(config, "force"),
         force,
-        {_row(config, name): value for name, value in
-         (("y", y), ("z", z), ("goal", goal), ("scale", scale))},
+        {
+            _row(config, name): value
+            for name, value in (("y", y), ("z", z), ("goal", goal), ("scale", scale))
+        },
     )
     for name in ("y", "z", "goal"):
         if call.arrays[name] is None:

@@ -169,9 +169,9 @@ pub fn forcing_vjp<T: Real>(
             );
             let gu = DMatrixView::from_slice(gu, l, count * d);
             DMatrixViewMut::from_slice(gw, n, count * d).gemm_tr(T::one(), &design, &gu, T::zero());
+            let mut sample = vec![T::zero(); d];
             for c in 0..count {
                 let g_v = &mut gv[c * d..(c + 1) * d];
-                let mut sample = vec![T::zero(); d];
                 for k in 0..l {
                     for (j, value) in sample.iter_mut().enumerate() {
                         *value = u[(c * d + j) * l + k];

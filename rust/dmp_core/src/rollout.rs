@@ -57,10 +57,20 @@ fn check_optional<T: Real>(
     values.map_or(Ok(()), |v| check_array(name, v, expected, "(B, d)"))
 }
 
-/// The `b`-th `(d,)` row of an optional `(B, d)` array, or `default` (a `(d,)` row).
+/// Rows `first..first + count` (`(count, d)`) of an optional `(B, d)` array, or the first
+/// `count` rows of `default`.
 #[inline]
-fn row<'a, T>(values: Option<&'a [T]>, default: &'a [T], b: usize, d: usize) -> &'a [T] {
-    values.map_or(default, |v| &v[b * d..(b + 1) * d])
+fn rows<'a, T>(
+    values: Option<&'a [T]>,
+    default: &'a [T],
+    first: usize,
+    count: usize,
+    d: usize,
+) -> &'a [T] {
+    match values {
+        Some(v) => &v[first * d..(first + count) * d],
+        None => &default[..count * d],
+    }
 }
 
 /// Inputs of a batched rollout.
@@ -99,9 +109,14 @@ pub struct Trajectories<T> {
     pub z: Option<Vec<T>>,
 }
 
-/// One trajectory's arrays for [`integrate`]: rows of width `d`, of which a kernel works on
-/// the columns `first..first + D`.
+/// Trajectories integrated together so that their independent recurrences overlap in the
+/// processor: the latency of one step, not its arithmetic, bounds a single trajectory.
+const GROUP: usize = 8;
+
+/// The arrays of a group of `c` trajectories for [`integrate`]: force `(c, L, d)`, the
+/// others `(c, d)`. Lane `l` is dimension `l % d` of trajectory `l / d`.
 struct Lanes<'a, T> {
+    dims: usize,
     force: &'a [T],
     y0: &'a [T],
     z0: &'a [T],
@@ -109,51 +124,62 @@ struct Lanes<'a, T> {
     scale: &'a [T],
 }
 
-/// Integrates the columns `first..first + D` of one trajectory with its state in
-/// registers. `y` is `(L, d)`; `z` is `(L, d)` when requested.
+/// Integrates the lanes `first..first + N` of a group with their states in registers.
+/// `y` is `(c, L, d)`; `z` is `(c, L, d)` when requested.
 #[inline(always)]
-fn integrate_lanes<T: Real, const D: usize>(
+fn integrate_lanes<T: Real, const N: usize>(
     gains: StepGains<T>,
     input: &Lanes<T>,
     first: usize,
     y: &mut [T],
     mut z: Option<&mut [T]>,
 ) {
-    let d = input.y0.len();
-    let lane = |v: &[T]| -> [T; D] { std::array::from_fn(|j| v[first + j]) };
+    let d = input.dims;
+    let len = input.force.len() / (input.y0.len() / d);
+    let offset: [usize; N] = std::array::from_fn(|i| (first + i) / d * len + (first + i) % d);
+    let lane = |v: &[T]| -> [T; N] { std::array::from_fn(|i| v[first + i]) };
     let (mut yk, mut zk, goal) = (lane(input.y0), lane(input.z0), lane(input.goal));
     let force_gain = lane(input.scale).map(|s| gains.gain * s);
-    let store = |out: &mut [T], k: usize, v: &[T; D]| {
-        out[k * d + first..k * d + first + D].copy_from_slice(v)
-    };
-    store(y, 0, &yk);
-    if let Some(z) = z.as_deref_mut() {
-        store(z, 0, &zk);
-    }
-    let steps = y.len() / d;
-    for k in 0..steps - 1 {
-        let f = &input.force[k * d + first..k * d + first + D];
-        for j in 0..D {
-            zk[j] = gains.decay * zk[j] + gains.spring * (goal[j] - yk[j]) + force_gain[j] * f[j];
-            yk[j] += gains.gain * zk[j];
-        }
-        store(y, k + 1, &yk);
+    for i in 0..N {
+        y[offset[i]] = yk[i];
         if let Some(z) = z.as_deref_mut() {
-            store(z, k + 1, &zk);
+            z[offset[i]] = zk[i];
+        }
+    }
+    for k in 0..len / d - 1 {
+        for i in 0..N {
+            let at = offset[i] + k * d;
+            zk[i] = gains.decay * zk[i]
+                + gains.spring * (goal[i] - yk[i])
+                + force_gain[i] * input.force[at];
+            yk[i] += gains.gain * zk[i];
+            y[at + d] = yk[i];
+            if let Some(z) = z.as_deref_mut() {
+                z[at + d] = zk[i];
+            }
         }
     }
 }
 
-/// Integrates one trajectory `(L, d)`, two dimensions at a time.
-#[inline]
+/// Integrates a group of trajectories, eight, four, two or one lanes at a time.
 fn integrate<T: Real>(gains: StepGains<T>, input: &Lanes<T>, y: &mut [T], mut z: Option<&mut [T]>) {
-    let d = input.y0.len();
-    for first in (0..d).step_by(2) {
-        if first + 2 <= d {
-            integrate_lanes::<T, 2>(gains, input, first, y, z.as_deref_mut());
-        } else {
-            integrate_lanes::<T, 1>(gains, input, first, y, z.as_deref_mut());
+    let lanes = input.y0.len();
+    let mut first = 0;
+    while first < lanes {
+        let width = match lanes - first {
+            8.. => 8,
+            4..=7 => 4,
+            2..=3 => 2,
+            _ => 1,
+        };
+        let z = z.as_deref_mut();
+        match width {
+            8 => integrate_lanes::<T, 8>(gains, input, first, y, z),
+            4 => integrate_lanes::<T, 4>(gains, input, first, y, z),
+            2 => integrate_lanes::<T, 2>(gains, input, first, y, z),
+            _ => integrate_lanes::<T, 1>(gains, input, first, y, z),
         }
+        first += width;
     }
 }
 
@@ -167,19 +193,28 @@ pub fn rollout<T: Real>(
     let batch = input.validate(config)?;
     let (d, len) = (config.n_dims, config.trajectory_len());
     let gains = StepGains::new(config);
-    let (zeros, ones) = (vec![T::zero(); d], vec![T::one(); d]);
+    let (zeros, ones) = (vec![T::zero(); GROUP * d], vec![T::one(); GROUP * d]);
     let mut y = vec![T::zero(); batch * len];
-    let lanes = |b: usize| Lanes {
-        force: &input.force[b * len..(b + 1) * len],
-        y0: &input.y0[b * d..(b + 1) * d],
-        z0: row(input.z0, &zeros, b, d),
-        goal: &input.goal[b * d..(b + 1) * d],
-        scale: row(input.scale, &ones, b, d),
-    };
-    let mut z = vec![T::zero(); if with_z { batch * len } else { batch }];
-    let z_len = if with_z { len } else { 1 };
-    for_each_trajectory(&mut y, len, &mut z, z_len, |b, y_b, z_b| {
-        integrate(gains, &lanes(b), y_b, with_z.then_some(z_b));
+    let mut z = vec![
+        T::zero();
+        if with_z {
+            batch * len
+        } else {
+            batch.div_ceil(GROUP)
+        }
+    ];
+    let z_len = if with_z { GROUP * len } else { 1 };
+    for_each_trajectory(&mut y, GROUP * len, &mut z, z_len, |group, y_g, z_g| {
+        let (first, count) = (group * GROUP, y_g.len() / len);
+        let lanes = Lanes {
+            dims: d,
+            force: &input.force[first * len..(first + count) * len],
+            y0: &input.y0[first * d..(first + count) * d],
+            z0: rows(input.z0, &zeros, first, count, d),
+            goal: &input.goal[first * d..(first + count) * d],
+            scale: rows(input.scale, &ones, first, count, d),
+        };
+        integrate(gains, &lanes, y_g, with_z.then_some(z_g));
     });
     Ok(Trajectories {
         y,
@@ -212,7 +247,7 @@ pub fn inverse_dynamics<T: Real>(
         let y = &y[b * len..(b + 1) * len];
         let last = &y[len - d..];
         let g = goal.map_or(last, |g| &g[b * d..(b + 1) * d]);
-        z.copy_from_slice(row(z0, &zeros, b, d));
+        z.copy_from_slice(rows(z0, &zeros, b, 1, d));
         for k in 0..config.n_steps - 1 {
             for j in 0..d {
                 let (now, next) = (k * d + j, (k + 1) * d + j);
@@ -283,7 +318,7 @@ pub fn step<T: Real>(
     for_each_trajectory(&mut y, d, &mut z, d, |b, y, z| {
         let force = &input.force[b * len..(b + 1) * len];
         let goal = &input.goal[b * d..(b + 1) * d];
-        let scale = row(input.scale, &ones, b, d);
+        let scale = rows(input.scale, &ones, b, 1, d);
         for k in input.k[b]..input.k[b].saturating_add(n_steps) {
             for j in 0..d {
                 let f = if k <= last_force {
@@ -308,6 +343,52 @@ pub struct RolloutGradients<T> {
     pub z0: Vec<T>,
     pub goal: Vec<T>,
     pub scale: Vec<T>,
+}
+
+/// One trajectory's arrays for [`adjoint_lanes`], rows of width `d`.
+struct AdjointLanes<'a, T> {
+    force: &'a [T],
+    scale: &'a [T],
+    grad_y: &'a [T],
+    grad_z: Option<&'a [T]>,
+}
+
+/// The reverse sweep of `docs/dynamics.md` over the columns `first..first + D` of one
+/// trajectory. Writes the force gradient into `grad_force` `(L, d)` and
+/// `[d y0 | d z0 | d goal | d scale]` into `out` `(4, d)`.
+#[inline(always)]
+fn adjoint_lanes<T: Real, const D: usize>(
+    gains: StepGains<T>,
+    sweep: &AdjointLanes<T>,
+    first: usize,
+    grad_force: &mut [T],
+    out: &mut [T],
+) {
+    let d = sweep.scale.len();
+    let lane = |v: &[T], k: usize| -> [T; D] { std::array::from_fn(|j| v[k * d + first + j]) };
+    let grad_z = |k: usize| sweep.grad_z.map_or([T::zero(); D], |gz| lane(gz, k));
+    let last = sweep.force.len() / d - 1;
+    let force_gain = lane(sweep.scale, 0).map(|s| gains.gain * s);
+    let mut lam_y = lane(sweep.grad_y, last);
+    let mut lam_z = grad_z(last);
+    for j in 0..D {
+        lam_z[j] += gains.gain * lam_y[j];
+    }
+    let (mut g_goal, mut g_scale) = ([T::zero(); D], [T::zero(); D]);
+    for k in (0..last).rev() {
+        let (f, gy, gz) = (lane(sweep.force, k), lane(sweep.grad_y, k), grad_z(k));
+        let through_y = if k > 0 { gains.gain } else { T::zero() };
+        for j in 0..D {
+            grad_force[k * d + first + j] = force_gain[j] * lam_z[j];
+            g_goal[j] += gains.spring * lam_z[j];
+            g_scale[j] += gains.gain * f[j] * lam_z[j];
+            lam_y[j] += gy[j] - gains.spring * lam_z[j];
+            lam_z[j] = gz[j] + gains.decay * lam_z[j] + through_y * lam_y[j];
+        }
+    }
+    for (c, values) in [lam_y, lam_z, g_goal, g_scale].iter().enumerate() {
+        out[c * d + first..c * d + first + D].copy_from_slice(values);
+    }
 }
 
 /// Incoming gradients of the adjoint: with respect to the positions `(B, L, d)` and,
@@ -342,32 +423,17 @@ pub fn rollout_adjoint<T: Real>(
     // Per trajectory: [lambda_y -> d y0 | lambda_z -> d z0 | d goal | d scale], 4 x (d,).
     let mut packed = vec![T::zero(); batch * 4 * d];
     for_each_trajectory(&mut grad_force, len, &mut packed, 4 * d, |b, gf, out| {
-        let f = &force[b * len..(b + 1) * len];
-        let gy = &grad.y[b * len..(b + 1) * len];
-        let gz = grad.z.map(|gz| &gz[b * len..(b + 1) * len]);
-        let s = row(scale, &ones, b, d);
-        let (lam_y, rest) = out.split_at_mut(d);
-        let (lam_z, rest) = rest.split_at_mut(d);
-        let (g_goal, g_scale) = rest.split_at_mut(d);
-        let last = len - d;
-        for j in 0..d {
-            lam_y[j] = gy[last + j];
-            lam_z[j] = gz.map_or(T::zero(), |gz| gz[last + j]) + gains.gain * lam_y[j];
-        }
-        for k in (0..config.n_steps - 1).rev() {
-            for j in 0..d {
-                let i = k * d + j;
-                let lz_next = lam_z[j];
-                gf[i] = gains.gain * s[j] * lz_next;
-                g_goal[j] += gains.spring * lz_next;
-                g_scale[j] += gains.gain * f[i] * lz_next;
-                lam_y[j] += gy[i] - gains.spring * lz_next;
-                let through_y = if k > 0 {
-                    gains.gain * lam_y[j]
-                } else {
-                    T::zero()
-                };
-                lam_z[j] = gz.map_or(T::zero(), |gz| gz[i]) + gains.decay * lz_next + through_y;
+        let sweep = AdjointLanes {
+            force: &force[b * len..(b + 1) * len],
+            scale: rows(scale, &ones, b, 1, d),
+            grad_y: &grad.y[b * len..(b + 1) * len],
+            grad_z: grad.z.map(|gz| &gz[b * len..(b + 1) * len]),
+        };
+        for first in (0..d).step_by(2) {
+            if first + 2 <= d {
+                adjoint_lanes::<T, 2>(gains, &sweep, first, gf, out);
+            } else {
+                adjoint_lanes::<T, 1>(gains, &sweep, first, gf, out);
             }
         }
     });
