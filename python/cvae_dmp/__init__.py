@@ -5,6 +5,7 @@ The dynamical system (``docs/dynamics.md``) runs in the Rust extension ``cvae_dm
 this package is its public face.
 """
 
+from cvae_dmp.data import Dataset
 from cvae_dmp.dynamics import (
     DMPConfig,
     fit_weights,
@@ -14,11 +15,14 @@ from cvae_dmp.dynamics import (
     step,
     via_point_distance,
 )
+from cvae_dmp.model import CVAEDMP
 
 __version__ = "0.1.0"
 
 __all__ = [
+    "CVAEDMP",
     "DMPConfig",
+    "Dataset",
     "__version__",
     "fit_weights",
     "forcing",

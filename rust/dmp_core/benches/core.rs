@@ -3,6 +3,7 @@
 //! `cargo bench -p dmp_core` (add `-- rollout` to pick a group).
 
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
+use dmp_core::basis::ForcingBasis;
 use dmp_core::forcing::fit_weights;
 use dmp_core::rollout::{
     inverse_dynamics, rollout, rollout_adjoint, OutputGradients, RolloutInput,
@@ -38,6 +39,7 @@ fn endpoints(config: &DmpConfig, y: &[f64]) -> (Vec<f64>, Vec<f64>) {
 fn bench_core(c: &mut Criterion) {
     let config = DmpConfig::default();
     let len = config.trajectory_len();
+    let basis = ForcingBasis::new(&config).unwrap();
     let mut group = c.benchmark_group("core");
     for batch in BATCHES {
         let y = demos(&config, batch);
@@ -70,7 +72,7 @@ fn bench_core(c: &mut Criterion) {
             |b, _| b.iter(|| inverse_dynamics(&config, &y, None, None).unwrap()),
         );
         group.bench_with_input(BenchmarkId::new("fit_weights", batch), &batch, |b, _| {
-            b.iter(|| fit_weights(&config, &y, 1e-8).unwrap())
+            b.iter(|| fit_weights(&basis, &y, 1e-8).unwrap())
         });
         group.bench_with_input(
             BenchmarkId::new("via_point_distance", batch),

@@ -3,6 +3,7 @@
 use nalgebra::DMatrix;
 
 use crate::config::DmpConfig;
+use crate::error::Result;
 use crate::phase::phase;
 use crate::{real, Real};
 
@@ -46,6 +47,45 @@ pub fn forcing_design<T: Real>(config: &DmpConfig) -> DMatrix<T> {
     DMatrix::from_fn(config.n_steps, config.n_basis, |k, i| {
         real(phi[(k, i)] * x[k])
     })
+}
+
+/// A validated configuration with its forcing design `Phi * x` `(L, N)` and the normal
+/// matrix `(Phi x)^T (Phi x)` `(N, N)`, computed once and shared by every call of
+/// [`crate::forcing`]. Immutable.
+#[derive(Debug, Clone)]
+pub struct ForcingBasis<T: Real> {
+    config: DmpConfig,
+    design: DMatrix<T>,
+    normal: DMatrix<T>,
+}
+
+impl<T: Real> ForcingBasis<T> {
+    /// Validates `config` and computes its matrices.
+    pub fn new(config: &DmpConfig) -> Result<Self> {
+        config.validate()?;
+        let design = forcing_design::<T>(config);
+        let normal = design.tr_mul(&design);
+        Ok(ForcingBasis {
+            config: config.clone(),
+            design,
+            normal,
+        })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &DmpConfig {
+        &self.config
+    }
+
+    /// The design `Phi * x`, shape `(L, N)`.
+    pub fn design(&self) -> &DMatrix<T> {
+        &self.design
+    }
+
+    /// The normal matrix `(Phi x)^T (Phi x)`, shape `(N, N)`.
+    pub fn normal(&self) -> &DMatrix<T> {
+        &self.normal
+    }
 }
 
 #[cfg(test)]

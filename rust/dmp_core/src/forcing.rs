@@ -2,11 +2,11 @@
 //!
 //! Weights are `(B, d, N)` row-major, which is exactly a column-major `N x (B d)` matrix:
 //! a whole chunk of the batch goes through one matrix product with the `(L, N)` design
-//! `Phi * x` (see [`crate::basis::forcing_design`]).
+//! `Phi * x` held by a [`ForcingBasis`].
 
 use nalgebra::{DMatrix, DMatrixView, DMatrixViewMut};
 
-use crate::basis::forcing_design;
+use crate::basis::ForcingBasis;
 use crate::config::DmpConfig;
 use crate::error::{check_array, DmpError, Result};
 use crate::frame;
@@ -78,16 +78,16 @@ fn map_samples<T: Real>(
 /// The forcing `f[b, k] = S(y0_b, g_b) (w_b Phi[k]) x_k`, shape `(B, L, d)`, for weights
 /// `(B, d, N)`.
 pub fn forcing<T: Real>(
-    config: &DmpConfig,
+    basis: &ForcingBasis<T>,
     weights: &[T],
     endpoints: &Endpoints<T>,
 ) -> Result<Vec<T>> {
-    config.validate()?;
+    let config = basis.config();
     let (d, l, n) = (config.n_dims, config.n_steps, config.n_basis);
     let batch = batch_size("weights", weights, d * n, "(B, d, N)")?;
     check_array("weights", weights, batch * d * n, "(B, d, N)")?;
     endpoints.validate(batch * d)?;
-    let design = forcing_design::<T>(config);
+    let design = basis.design();
     let scaling = config.scaling;
     let mut force = vec![T::zero(); batch * l * d];
     let mut canonical = vec![T::zero(); batch * l * d];
@@ -104,7 +104,7 @@ pub fn forcing<T: Real>(
                 n,
                 count * d,
             );
-            DMatrixViewMut::from_slice(u, l, count * d).gemm(T::one(), &design, &w, T::zero());
+            DMatrixViewMut::from_slice(u, l, count * d).gemm(T::one(), design, &w, T::zero());
             map_samples(config, endpoints, first, u, f, false, |v, u, out| {
                 frame::apply(scaling, v, u, out)
             });
@@ -124,18 +124,18 @@ pub struct ForcingGradients<T> {
 /// The vector-Jacobian product of [`forcing`] for the incoming gradient `grad_force`
 /// `(B, L, d)`.
 pub fn forcing_vjp<T: Real>(
-    config: &DmpConfig,
+    basis: &ForcingBasis<T>,
     weights: &[T],
     endpoints: &Endpoints<T>,
     grad_force: &[T],
 ) -> Result<ForcingGradients<T>> {
-    config.validate()?;
+    let config = basis.config();
     let (d, l, n) = (config.n_dims, config.n_steps, config.n_basis);
     let batch = batch_size("weights", weights, d * n, "(B, d, N)")?;
     check_array("weights", weights, batch * d * n, "(B, d, N)")?;
     endpoints.validate(batch * d)?;
     check_array("grad_force", grad_force, batch * l * d, "(B, L, d)")?;
-    let design = forcing_design::<T>(config);
+    let design = basis.design();
     let scaling = config.scaling;
     let mut grad_weights = vec![T::zero(); batch * d * n];
     // Per trajectory: [canonical force u (L, d) | S^T grad (L, d) | d v (d,)].
@@ -156,7 +156,7 @@ pub fn forcing_vjp<T: Real>(
                 n,
                 count * d,
             );
-            DMatrixViewMut::from_slice(u, l, count * d).gemm(T::one(), &design, &w, T::zero());
+            DMatrixViewMut::from_slice(u, l, count * d).gemm(T::one(), design, &w, T::zero());
             let mut grad = grad_force[first * l * d..(first + count) * l * d].to_vec();
             map_samples(
                 config,
@@ -168,7 +168,7 @@ pub fn forcing_vjp<T: Real>(
                 |v, g, out| frame::apply_transpose(scaling, v, g, out),
             );
             let gu = DMatrixView::from_slice(gu, l, count * d);
-            DMatrixViewMut::from_slice(gw, n, count * d).gemm_tr(T::one(), &design, &gu, T::zero());
+            DMatrixViewMut::from_slice(gw, n, count * d).gemm_tr(T::one(), design, &gu, T::zero());
             let mut sample = vec![T::zero(); d];
             for c in 0..count {
                 let g_v = &mut gv[c * d..(c + 1) * d];
@@ -203,7 +203,12 @@ pub fn forcing_vjp<T: Real>(
 /// mapped into the canonical frame by `S(y0, g)^{-1}`, and is fitted onto the design
 /// `Phi * x` with `regularization` added to the diagonal of the normal matrix; one Cholesky
 /// factorisation serves the whole batch.
-pub fn fit_weights<T: Real>(config: &DmpConfig, y: &[T], regularization: f64) -> Result<Vec<T>> {
+pub fn fit_weights<T: Real>(
+    basis: &ForcingBasis<T>,
+    y: &[T],
+    regularization: f64,
+) -> Result<Vec<T>> {
+    let config = basis.config();
     if !(regularization.is_finite() && regularization >= 0.0) {
         return Err(DmpError::Config {
             field: "regularization",
@@ -227,8 +232,8 @@ pub fn fit_weights<T: Real>(config: &DmpConfig, y: &[T], regularization: f64) ->
         endpoints.displacement(b, &mut v);
         frame::check_invertible(config.scaling, &v, b)?;
     }
-    let design = forcing_design::<T>(config);
-    let mut normal: DMatrix<T> = design.tr_mul(&design);
+    let design = basis.design();
+    let mut normal: DMatrix<T> = basis.normal().clone();
     for i in 0..n {
         normal[(i, i)] += crate::real(regularization);
     }
@@ -255,7 +260,7 @@ pub fn fit_weights<T: Real>(config: &DmpConfig, y: &[T], regularization: f64) ->
             });
             let u = DMatrixView::from_slice(u, l, count * d);
             let mut w = DMatrixViewMut::from_slice(w, n, count * d);
-            w.gemm_tr(T::one(), &design, &u, T::zero());
+            w.gemm_tr(T::one(), design, &u, T::zero());
             cholesky.solve_mut(&mut w);
         },
     );

@@ -11,6 +11,7 @@ use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyTuple;
 
+use crate::basis::ForcingBasis;
 use crate::config::{DmpConfig, Scaling};
 use crate::error::DmpError;
 use crate::forcing::Endpoints;
@@ -28,6 +29,8 @@ impl From<DmpError> for PyErr {
 #[pyclass(frozen, name = "Config", module = "cvae_dmp._core")]
 struct Config {
     inner: DmpConfig,
+    basis64: ForcingBasis<f64>,
+    basis32: ForcingBasis<f32>,
 }
 
 #[pymethods]
@@ -56,8 +59,11 @@ impl Config {
             run_time,
             scaling: scaling.parse::<Scaling>()?,
         };
-        inner.validate()?;
-        Ok(Config { inner })
+        Ok(Config {
+            basis64: ForcingBasis::new(&inner)?,
+            basis32: ForcingBasis::new(&inner)?,
+            inner,
+        })
     }
 }
 
@@ -72,10 +78,22 @@ fn count(field: &'static str, value: i64) -> PyResult<usize> {
     })
 }
 
-/// A float array of the Python package, in the element type `T`.
-trait Float: Real + Element {}
-impl Float for f32 {}
-impl Float for f64 {}
+/// A float element type of the Python package, with its precomputed basis.
+trait Float: Real + Element {
+    fn basis(config: &Config) -> &ForcingBasis<Self>;
+}
+
+impl Float for f32 {
+    fn basis(config: &Config) -> &ForcingBasis<f32> {
+        &config.basis32
+    }
+}
+
+impl Float for f64 {
+    fn basis(config: &Config) -> &ForcingBasis<f64> {
+        &config.basis64
+    }
+}
 
 fn has_dtype<T: Float>(array: &Bound<'_, PyAny>) -> bool {
     array.cast::<PyArrayDyn<T>>().is_ok()
@@ -356,7 +374,7 @@ fn step<'py>(
 
 fn forcing_typed<'py, T: Float>(
     py: Python<'py>,
-    config: &DmpConfig,
+    config: &Config,
     weights: &Bound<'py, PyAny>,
     y0: &Bound<'py, PyAny>,
     goal: &Bound<'py, PyAny>,
@@ -371,14 +389,15 @@ fn forcing_typed<'py, T: Float>(
         goal: values(&goal, "goal")?,
     };
     let batch = weights.shape()[0];
-    let (d, l) = (config.n_dims, config.n_steps);
+    let basis = T::basis(config);
+    let (d, l) = (config.inner.n_dims, config.inner.n_steps);
     match optional_values(&grad_force, "grad_force")? {
         None => {
-            let force = py.detach(|| crate::forcing::forcing(config, w, &endpoints))?;
+            let force = py.detach(|| crate::forcing::forcing(basis, w, &endpoints))?;
             array(py, force, &[batch, l, d])
         }
         Some(gf) => {
-            let g = py.detach(|| crate::forcing::forcing_vjp(config, w, &endpoints, gf))?;
+            let g = py.detach(|| crate::forcing::forcing_vjp(basis, w, &endpoints, gf))?;
             let items = vec![
                 array(py, g.weights, weights.shape())?,
                 array(py, g.y0, &[batch, d])?,
@@ -398,10 +417,7 @@ fn forcing<'py>(
     y0: &Bound<'py, PyAny>,
     goal: &Bound<'py, PyAny>,
 ) -> PyResult<Bound<'py, PyAny>> {
-    by_dtype!(
-        weights,
-        forcing_typed(py, &config.inner, weights, y0, goal, None)
-    )
+    by_dtype!(weights, forcing_typed(py, config, weights, y0, goal, None))
 }
 
 /// Gradients through `forcing` for `grad_force` `(B, L, d)`: `(d weights, d y0, d goal)`.
@@ -416,20 +432,22 @@ fn forcing_vjp<'py>(
 ) -> PyResult<Bound<'py, PyAny>> {
     by_dtype!(
         weights,
-        forcing_typed(py, &config.inner, weights, y0, goal, Some(grad_force))
+        forcing_typed(py, config, weights, y0, goal, Some(grad_force))
     )
 }
 
 fn fit_weights_typed<'py, T: Float>(
     py: Python<'py>,
-    config: &DmpConfig,
+    config: &Config,
     y: &Bound<'py, PyAny>,
     regularization: f64,
 ) -> PyResult<Bound<'py, PyAny>> {
     let y = read::<T>(y, "y")?;
     let yv = values(&y, "y")?;
-    let weights = py.detach(|| crate::forcing::fit_weights(config, yv, regularization))?;
-    array(py, weights, &[y.shape()[0], config.n_dims, config.n_basis])
+    let weights =
+        py.detach(|| crate::forcing::fit_weights(T::basis(config), yv, regularization))?;
+    let (d, n) = (config.inner.n_dims, config.inner.n_basis);
+    array(py, weights, &[y.shape()[0], d, n])
 }
 
 /// Ridge least-squares weights `(B, d, N)` of demonstrations `(B, L, d)`.
@@ -440,7 +458,7 @@ fn fit_weights<'py>(
     y: &Bound<'py, PyAny>,
     regularization: f64,
 ) -> PyResult<Bound<'py, PyAny>> {
-    by_dtype!(y, fit_weights_typed(py, &config.inner, y, regularization))
+    by_dtype!(y, fit_weights_typed(py, config, y, regularization))
 }
 
 fn via_typed<'py, T: Float>(

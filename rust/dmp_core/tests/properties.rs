@@ -1,7 +1,7 @@
 //! Property tests of the crate: the inverse/forward identity, shapes, the adjoints against
 //! finite differences, and errors (never panics) on bad input.
 
-use dmp_core::basis::forcing_design;
+use dmp_core::basis::{forcing_design, ForcingBasis};
 use dmp_core::forcing::{fit_weights, forcing, forcing_vjp, Endpoints};
 use dmp_core::frame;
 use dmp_core::rollout::{
@@ -162,6 +162,7 @@ fn rollout_adjoint_matches_finite_differences() {
 fn forcing_vjp_matches_finite_differences() {
     for scaling in [Scaling::None, Scaling::Paper, Scaling::Similarity] {
         let c = config(20, 2, scaling);
+        let basis = ForcingBasis::new(&c).unwrap();
         let n = c.n_basis;
         let weights: Vec<f64> = (0..2 * 2 * n)
             .map(|i| ((i * 7 % 13) as f64 - 6.0) / 2.0)
@@ -172,10 +173,10 @@ fn forcing_vjp_matches_finite_differences() {
             .map(|i| ((i * 3 % 5) as f64 - 2.0) / 2.0)
             .collect();
         let loss = |w: &[f64], y0: &[f64], goal: &[f64]| {
-            weighted_sum(&forcing(&c, w, &Endpoints { y0, goal }).unwrap(), &gf)
+            weighted_sum(&forcing(&basis, w, &Endpoints { y0, goal }).unwrap(), &gf)
         };
         let g = forcing_vjp(
-            &c,
+            &basis,
             &weights,
             &Endpoints {
                 y0: &y0,
@@ -211,7 +212,7 @@ fn fitted_weights_solve_the_ridge_normal_equations() {
                 ]
             })
             .collect();
-        let w = fit_weights(&c, &y, lambda).unwrap();
+        let w = fit_weights(&ForcingBasis::new(&c).unwrap(), &y, lambda).unwrap();
         let force = inverse_dynamics(&c, &y, None, None).unwrap();
         let v = [y[2 * l - 2] - y[0], y[2 * l - 1] - y[1]];
         let design = forcing_design::<f64>(&c);
@@ -247,12 +248,12 @@ fn a_singular_frame_is_an_error() {
     };
     let y = [0.0, 0.0, 0.5, 0.1, 0.7, 0.2, 0.9, 0.1, 1.0, 0.0];
     assert!(matches!(
-        fit_weights(&c, &y, 1e-8),
+        fit_weights(&ForcingBasis::new(&c).unwrap(), &y, 1e-8),
         Err(DmpError::Singular(_))
     ));
     let similarity = DmpConfig {
         scaling: Scaling::Similarity,
         ..c
     };
-    assert!(fit_weights(&similarity, &y, 1e-8).is_ok());
+    assert!(fit_weights(&ForcingBasis::new(&similarity).unwrap(), &y, 1e-8).is_ok());
 }

@@ -1,0 +1,8 @@
+"""The CVAE over DMP forces: training, generation, via-point fine-tune, save and load."""
+
+from cvae_dmp.model.augment import augment
+from cvae_dmp.model.config import ModelConfig
+from cvae_dmp.model.cvae_dmp import CVAEDMP, FinetuneResult, Trajectories
+from cvae_dmp.model.io import ModelFileError
+
+__all__ = ["CVAEDMP", "FinetuneResult", "ModelConfig", "ModelFileError", "Trajectories", "augment"]

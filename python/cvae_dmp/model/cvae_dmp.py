@@ -1,0 +1,602 @@
+"""The :class:`CVAEDMP` model: a CVAE over canonical DMP forces, generation and fine-tune."""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
+
+import numpy as np
+import torch
+from tqdm.auto import tqdm
+
+from cvae_dmp.data import Dataset, UnknownTaskError
+from cvae_dmp.dynamics import DMPConfig, inverse_dynamics, rollout
+from cvae_dmp.model import io
+from cvae_dmp.model.augment import augment
+from cvae_dmp.model.config import ModelConfig
+from cvae_dmp.model.finetune import ViaPoints, finetune_decoder
+from cvae_dmp.model.frame import frame_matrix, to_canonical
+from cvae_dmp.model.network import CVAE
+
+__all__ = ["CVAEDMP", "FinetuneResult", "Trajectories"]
+
+_CHUNK = 65536  # trajectories decoded at once in generation
+
+
+@dataclass(frozen=True)
+class Trajectories:
+    """Generated trajectories and what produced them.
+
+    Attributes
+    ----------
+    positions : ndarray, shape (n, L, d)
+    latents : ndarray, shape (n, latent_dim)
+        The latent of each trajectory.
+    tasks : tuple of str, length n
+        The task of each trajectory.
+    start, goal : ndarray, shape (n, d)
+    """
+
+    positions: np.ndarray
+    latents: np.ndarray
+    tasks: tuple[str, ...]
+    start: np.ndarray
+    goal: np.ndarray
+
+    def __len__(self) -> int:
+        return self.positions.shape[0]
+
+
+@dataclass(frozen=True)
+class FinetuneResult:
+    """The outcome of a via-point fine-tune.
+
+    Attributes
+    ----------
+    trajectories : Trajectories
+        The fine-tuned trajectories.
+    initial : ndarray, shape (n, L, d)
+        The untuned trajectories they started from.
+    loss : ndarray, shape (n,)
+        Final loss ``p1 shape + p2 end + p3 via`` of each.
+    via_distance : ndarray, shape (n, M)
+        Distance of each via-point to its fine-tuned trajectory (to the sample at the
+        given time when times were given).
+    """
+
+    trajectories: Trajectories
+    initial: np.ndarray
+    loss: np.ndarray
+    via_distance: np.ndarray
+
+
+class CVAEDMP:
+    """Multi-task imitation: a conditional VAE over the forcing term of a DMP.
+
+    The network learns the force in the canonical frame of the DMP (``u = S(y0, g)^{-1} f``),
+    standardised per time step and dimension. A trajectory for a task, start and goal is
+    the similarity transform (for the default scaling) of the rollout of a decoded force,
+    scaled per task and dimension by the paper's ``s`` and, optionally, corrected by the
+    minimum-norm force change that makes it end on the goal.
+
+    Parameters
+    ----------
+    config : ModelConfig, optional
+        Hyper-parameters; the defaults by default.
+    dmp : DMPConfig, optional
+        The dynamical system; by default ``DMPConfig(n_dims=d, n_steps=L)`` of the data
+        (``"paper"`` scaling for ``d > 2``).
+    """
+
+    def __init__(self, config: ModelConfig | None = None, dmp: DMPConfig | None = None) -> None:
+        self.config = ModelConfig() if config is None else config
+        self.dmp = dmp
+        self.task_names: tuple[str, ...] = ()
+        self.network: CVAE | None = None
+        self.force_mean: torch.Tensor | None = None
+        self.force_std: torch.Tensor | None = None
+        self.task_scale: torch.Tensor | None = None
+        self._generator = torch.Generator().manual_seed(self.config.seed)
+        self._response: torch.Tensor | None = None
+
+    # ------------------------------------------------------------------ training
+
+    def fit(self, dataset: Dataset, progress: bool = True) -> CVAEDMP:
+        """Train on demonstrations (augmented as configured).
+
+        Parameters
+        ----------
+        dataset : Dataset
+            Trajectories ``(B, L, d)`` normalised as wanted (the paper: to [0, 1]); every
+            task needs at least one trajectory.
+        progress : bool
+            Show a tqdm progress bar over the epochs.
+
+        Returns
+        -------
+        CVAEDMP
+            ``self``, trained.
+
+        Raises
+        ------
+        TypeError
+            If ``dataset`` is not a Dataset.
+        ValueError
+            If a task has no trajectories, the DMP configuration does not fit the data, or
+            a demonstration ends where it starts (a singular frame).
+        """
+        if not isinstance(dataset, Dataset):
+            raise TypeError(f"dataset: expected a cvae_dmp.Dataset, got {type(dataset).__name__}")
+        counts = np.bincount(dataset.labels, minlength=dataset.n_tasks)
+        if (counts == 0).any():
+            empty = [dataset.task_names[i] for i in np.flatnonzero(counts == 0)]
+            raise ValueError(f"dataset: tasks {empty} have no trajectories")
+        dmp = self._dmp_for(dataset)
+        cfg = self.config
+        rng = np.random.default_rng(cfg.seed)
+        samples, source = augment(
+            dataset.trajectories, dmp, cfg.augment_per_demo, cfg.augment_k, rng
+        )
+        y = torch.from_numpy(np.concatenate((dataset.trajectories, samples)))
+        labels = torch.from_numpy(np.concatenate((dataset.labels, dataset.labels[source])))
+        canonical = to_canonical(y, y[:, 0], y[:, -1], dmp).numpy()
+        force = torch.from_numpy(inverse_dynamics(canonical, dmp))
+        self.dmp, self.task_names = dmp, dataset.task_names
+        self.force_mean = force.mean(0).float()
+        spread = force.std(0)
+        self.force_std = torch.clamp(spread, min=1e-6 * float(spread.max()) + 1e-12).float()
+        x = ((force.float() - self.force_mean) / self.force_std).contiguous()
+        with torch.random.fork_rng():
+            torch.manual_seed(cfg.seed)
+            self.network = CVAE(
+                dmp.n_dims,
+                dmp.n_steps,
+                len(self.task_names),
+                cfg.latent_dim,
+                cfg.channels,
+                cfg.encoder_hidden,
+                cfg.decoder_hidden,
+            )
+        self._train(x, labels, progress)
+        self._generator = torch.Generator().manual_seed(cfg.seed)
+        self.task_scale = (
+            self._fit_task_scale()
+            if cfg.task_scale
+            else torch.ones(len(self.task_names), dmp.n_dims, dtype=torch.float64)
+        )
+        return self
+
+    def _dmp_for(self, dataset: Dataset) -> DMPConfig:
+        if self.dmp is None:
+            scaling = "similarity" if dataset.n_dims <= 2 else "paper"
+            return DMPConfig(n_dims=dataset.n_dims, n_steps=dataset.n_steps, scaling=scaling)
+        if (self.dmp.n_dims, self.dmp.n_steps) != (dataset.n_dims, dataset.n_steps):
+            raise ValueError(
+                f"dataset: trajectories of L={dataset.n_steps}, d={dataset.n_dims} do not fit "
+                f"the DMPConfig (n_steps={self.dmp.n_steps}, n_dims={self.dmp.n_dims})"
+            )
+        return self.dmp
+
+    def _train(self, x: torch.Tensor, labels: torch.Tensor, progress: bool) -> None:
+        cfg, net = self.config, self.network
+        generator = torch.Generator().manual_seed(cfg.seed)
+        optimizer = torch.optim.Adam(
+            net.parameters(), lr=cfg.learning_rate, weight_decay=cfg.weight_decay
+        )
+        n_batches = math.ceil(x.shape[0] / cfg.batch_size)
+        schedule = torch.optim.lr_scheduler.CosineAnnealingLR(
+            optimizer, cfg.epochs * n_batches, eta_min=0.05 * cfg.learning_rate
+        )
+        ramp = max(1.0, cfg.kl_anneal * cfg.epochs * n_batches)
+        bar = tqdm(range(cfg.epochs), desc="CVAEDMP.fit", disable=not progress, leave=False)
+        step = 0
+        for _ in bar:
+            order = torch.randperm(x.shape[0], generator=generator)
+            for batch in order.split(cfg.batch_size):
+                reconstruction, mean, logvar = net(x[batch], labels[batch], generator)
+                error = (reconstruction - x[batch]).square().sum((1, 2)).mean()
+                kl = 0.5 * (mean.square() + logvar.exp() - 1.0 - logvar).sum(1).mean()
+                loss = error + cfg.kl_weight * min(1.0, step / ramp) * kl
+                optimizer.zero_grad()
+                loss.backward()
+                optimizer.step()
+                schedule.step()
+                step += 1
+            bar.set_postfix(reconstruction=f"{error.item():.3g}", kl=f"{kl.item():.3g}")
+
+    def _fit_task_scale(self) -> torch.Tensor:
+        """The paper's ``s`` per task and dimension, solved exactly on the mean latent.
+
+        In the canonical frame the end point is affine in ``s`` (``end = A + s B``, ``A``
+        from ``s = 0``, ``B`` from ``s = 1``); ``s = (c - A) / B`` for the canonical goal
+        ``c`` (``s = 1`` where ``B == 0``).
+        """
+        n_tasks, dims = len(self.task_names), self.dmp.n_dims
+        tasks = torch.arange(n_tasks)
+        with torch.no_grad():
+            u = self._decode(torch.zeros(n_tasks, self.config.latent_dim), tasks)
+        goal, _ = self.frame(torch.zeros(n_tasks, dims), torch.ones(n_tasks, dims))
+        zero, one = torch.zeros(n_tasks, dims), torch.ones(n_tasks, dims)
+        base = rollout(u, zero.double(), goal, self.dmp, scale=zero.double())[:, -1]
+        gain = rollout(u, zero.double(), goal, self.dmp, scale=one.double())[:, -1] - base
+        usable = gain != 0
+        return torch.where(usable, (goal - base) / torch.where(usable, gain, 1.0), 1.0)
+
+    # ---------------------------------------------------------------- generation
+
+    def _require_fitted(self) -> None:
+        if self.network is None:
+            raise RuntimeError("CVAEDMP: the model is not trained; call fit(dataset) or load(path)")
+
+    def _task_index(self, task: str) -> int:
+        self._require_fitted()
+        if task not in self.task_names:
+            raise UnknownTaskError(f"unknown task {task!r}; known tasks: {list(self.task_names)}")
+        return self.task_names.index(task)
+
+    def frame(self, start: torch.Tensor, goal: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """The canonical goals ``S^{-1} (g - y0)`` ``(n, d)`` and frames ``S`` ``(n, d, d)``.
+
+        Parameters
+        ----------
+        start, goal : torch.Tensor, shape (n, d), float64
+
+        Raises
+        ------
+        ValueError
+            If a frame is singular (the goal equals the start).
+        """
+        start, goal = start.double(), goal.double()
+        return to_canonical(goal[:, None], start, goal, self.dmp)[:, 0], frame_matrix(
+            start, goal, self.dmp
+        )
+
+    def _decode(self, z: torch.Tensor, tasks: torch.Tensor) -> torch.Tensor:
+        """Canonical forces ``(n, L, d)`` float64 of latents ``(n, latent_dim)``."""
+        out = self.network.decoder(z, self.network.condition(tasks))
+        return self.denormalise(out)
+
+    def denormalise(self, out: torch.Tensor) -> torch.Tensor:
+        """Canonical force from the decoder's normalised output.
+
+        Parameters
+        ----------
+        out : torch.Tensor, shape (n, L, d)
+
+        Returns
+        -------
+        torch.Tensor, shape (n, L, d), float64
+        """
+        return (out * self.force_std + self.force_mean).double()
+
+    def trajectory(
+        self,
+        force: torch.Tensor,
+        tasks: torch.Tensor,
+        start: torch.Tensor,
+        frame: tuple[torch.Tensor, torch.Tensor],
+    ) -> torch.Tensor:
+        """World trajectories of canonical forces (differentiable in ``force``).
+
+        Parameters
+        ----------
+        force : torch.Tensor, shape (n, L, d), float64
+            Canonical forces.
+        tasks : torch.Tensor of int64, shape (n,)
+            Tasks (for their scale ``s``).
+        start : torch.Tensor, shape (n, d), float64
+        frame : (torch.Tensor, torch.Tensor)
+            :meth:`frame` of the starts and goals.
+
+        Returns
+        -------
+        torch.Tensor, shape (n, L, d), float64
+        """
+        canonical_goal, matrix = frame
+        y = rollout(
+            force,
+            torch.zeros_like(canonical_goal),
+            canonical_goal,
+            self.dmp,
+            scale=self.task_scale[tasks],
+        )
+        if self.config.end_correction:
+            y = y + self._end_response()[:, None] * (canonical_goal - y[:, -1])[:, None]
+        return start[:, None] + torch.einsum("nij,nlj->nli", matrix, y)
+
+    def _end_response(self) -> torch.Tensor:
+        """Rollout ``(L,)`` of the minimum-norm force that moves the end by 1 (from 0 to 0).
+
+        The force is ``G / |G|^2`` with ``G = d y[L-1] / d f``, from the Rust adjoint.
+        """
+        if self._response is None:
+            force = torch.zeros(1, self.dmp.n_steps, self.dmp.n_dims, dtype=torch.float64)
+            force.requires_grad_(True)
+            zero = torch.zeros(1, self.dmp.n_dims, dtype=torch.float64)
+            with torch.enable_grad():
+                rollout(force, zero, zero, self.dmp)[0, -1, 0].backward()
+            gain = force.grad[0, :, :1].expand(-1, self.dmp.n_dims)
+            unit = (gain / gain.square().sum(0)).unsqueeze(0).contiguous()
+            self._response = rollout(unit, zero, zero, self.dmp)[0, :, 0]
+        return self._response
+
+    def _points(self, name: str, value: object, n: int) -> torch.Tensor:
+        """``value`` as finite float64 points, shape (n, d)."""
+        array = np.asarray(value, dtype=np.float64)
+        dims = self.dmp.n_dims
+        if array.shape == (dims,):
+            array = np.tile(array, (n, 1))
+        if array.shape != (n, dims):
+            raise ValueError(
+                f"{name}: expected shape ({dims},) or ({n}, {dims}), got {array.shape}"
+            )
+        if not np.isfinite(array).all():
+            raise ValueError(f"{name}: contains NaN or infinite values")
+        return torch.from_numpy(np.ascontiguousarray(array))
+
+    def _batch_size(self, n: int | None, *values: object) -> int:
+        sizes = {np.shape(v)[0] for v in values if np.ndim(v) == 2}
+        if len(sizes) > 1:
+            raise ValueError(f"start and goal: batch sizes differ ({sorted(sizes)})")
+        size = sizes.pop() if sizes else (1 if n is None else n)
+        if n is not None and n != size:
+            raise ValueError(f"n={n} does not match the {size} starts / goals given")
+        if size < 1:
+            raise ValueError(f"n must be >= 1, got {size}")
+        return size
+
+    def latents(self, n: int, sample: bool = True) -> torch.Tensor:
+        """Latents from the prior (``sample``) or its mean, shape (n, latent_dim)."""
+        self._require_fitted()
+        shape = (n, self.config.latent_dim)
+        return torch.randn(shape, generator=self._generator) if sample else torch.zeros(shape)
+
+    def generate(
+        self,
+        task: str,
+        start: Sequence[float] | np.ndarray,
+        goal: Sequence[float] | np.ndarray,
+        n: int | None = None,
+        sample: bool = True,
+    ) -> Trajectories:
+        """A batch of trajectories of one task, in one call.
+
+        Parameters
+        ----------
+        task : str
+            A task name of the training data.
+        start, goal : array_like, shape (d,) or (n, d)
+            Start and goal of each trajectory (shared when one row is given).
+        n : int, optional
+            Number of trajectories; by default the rows of ``start`` / ``goal``, or 1.
+        sample : bool
+            Sample ``z ~ N(0, I)`` (the model's seeded generator); else the mean ``z = 0``.
+
+        Returns
+        -------
+        Trajectories
+            ``positions`` of shape (n, L, d), starting at ``start``, ending at ``goal``.
+
+        Raises
+        ------
+        UnknownTaskError
+            For a task the model was not trained on.
+        ValueError
+            For starts or goals of the wrong shape, not finite, or equal (singular frame).
+        """
+        index = self._task_index(task)
+        size = self._batch_size(n, start, goal)
+        y0, g = self._points("start", start, size), self._points("goal", goal, size)
+        z = self.latents(size, sample)
+        tasks = torch.full((size,), index)
+        frame = self.frame(y0, g)
+        positions = torch.empty(size, self.dmp.n_steps, self.dmp.n_dims, dtype=torch.float64)
+        with torch.no_grad():
+            for part in torch.arange(size).split(_CHUNK):
+                force = self._decode(z[part], tasks[part])
+                part_frame = (frame[0][part], frame[1][part])
+                positions[part] = self.trajectory(force, tasks[part], y0[part], part_frame)
+        return Trajectories(positions.numpy(), z.numpy(), (task,) * size, y0.numpy(), g.numpy())
+
+    # ----------------------------------------------------------------- fine-tune
+
+    def finetune(
+        self,
+        source: Trajectories | str | None,
+        start: Sequence[float] | np.ndarray | None = None,
+        goal: Sequence[float] | np.ndarray | None = None,
+        via_points: Sequence[Sequence[float]] | np.ndarray = (),
+        via_times: Sequence[float] | np.ndarray | None = None,
+        sample: bool = False,
+    ) -> FinetuneResult:
+        """Bend trajectories through via-points by tuning the decoder's last layers.
+
+        Each trajectory gets its own copy of the trainable layers (all but the first
+        ``config.finetune_frozen``), and all are optimised together with Adam on
+        ``p1 shape + p2 end + p3 via``: the mean distance to the untuned trajectory, the
+        distance of the end to the goal and the summed via-point distances. Gradients flow
+        through the Rust adjoint of the rollout (and of the via-point distance).
+
+        Parameters
+        ----------
+        source : Trajectories, str or None
+            Untuned trajectories (from :meth:`generate`), a task (its trajectory is generated
+            for ``start`` and ``goal``), or None to try every task and keep, per trajectory,
+            the one whose fine-tune ends at the lowest loss.
+        start, goal : array_like, shape (d,) or (n, d), optional
+            Needed with a task or None; with Trajectories their own by default.
+        via_points : array_like, shape (M, d) or (n, M, d)
+            One or more via-points, shared or per trajectory.
+        via_times : array_like, shape (M,) or (n, M), optional
+            Times in ``[0, run_time]`` at which to pass the via-points; without them the
+            distance is to the whole polyline.
+        sample : bool
+            With a task or None: sample the latent of the untuned trajectory (else ``z = 0``).
+
+        Returns
+        -------
+        FinetuneResult
+
+        Raises
+        ------
+        UnknownTaskError
+            For an unknown task.
+        ValueError
+            For inputs of the wrong shape or not finite, via times outside the run, or a
+            via-point farther than ``config.max_via_distance`` from the untuned trajectory.
+        """
+        self._require_fitted()
+        if isinstance(source, Trajectories):
+            initial = source
+            start = source.start if start is None else start
+            goal = source.goal if goal is None else goal
+        else:
+            if start is None or goal is None:
+                raise ValueError("finetune: start and goal are needed when source is a task")
+            names = self.task_names if source is None else (source,)
+            parts = [self.generate(name, start, goal, sample=sample) for name in names]
+            initial = _concatenate(parts)
+            start, goal = initial.start, initial.goal
+        size = len(initial)
+        y0, g = self._points("start", start, size), self._points("goal", goal, size)
+        n_blocks = len(self.task_names) if source is None else 1
+        if np.ndim(via_points) == 3:
+            via_points = np.tile(via_points, (n_blocks, 1, 1))
+        if via_times is not None and np.ndim(via_times) == 2:
+            via_times = np.tile(via_times, (n_blocks, 1))
+        via = ViaPoints.make(via_points, via_times, size, self.dmp)
+        distance = via.distance(torch.from_numpy(initial.positions)).numpy()
+        far = (distance > self.config.max_via_distance).any(1)
+        if far.reshape(n_blocks, -1).all(0).any():
+            row = int(np.flatnonzero(far)[0])
+            raise ValueError(
+                f"via_points: a via-point is {distance[row].max():.3g} from the untuned "
+                f"trajectory {row % (size // n_blocks)}, out of reach "
+                f"(max_via_distance = {self.config.max_via_distance})"
+            )
+        tasks = torch.tensor([self.task_names.index(t) for t in initial.tasks])
+        positions, loss = finetune_decoder(
+            self,
+            torch.from_numpy(initial.latents),
+            tasks,
+            y0,
+            g,
+            torch.from_numpy(initial.positions),
+            via,
+        )
+        result = FinetuneResult(
+            Trajectories(positions.numpy(), initial.latents, initial.tasks, y0.numpy(), g.numpy()),
+            initial.positions,
+            np.where(far, np.inf, loss.numpy()),
+            via.distance(positions).numpy(),
+        )
+        return result if source is not None else _best_task(result, len(self.task_names))
+
+    # ---------------------------------------------------------------- save / load
+
+    def save(self, path: str | os.PathLike) -> None:
+        """Write the model (weights, configs, normalisation, task names) to one file, atomically.
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+        """
+        self._require_fitted()
+        io.save_model(
+            path,
+            {
+                "model_config": self.config.to_dict(),
+                "dmp_config": self.dmp.to_dict(),
+                "task_names": list(self.task_names),
+                "state_dict": self.network.state_dict(),
+                "force_mean": self.force_mean,
+                "force_std": self.force_std,
+                "task_scale": self.task_scale,
+            },
+        )
+
+    @classmethod
+    def load(cls, path: str | os.PathLike) -> CVAEDMP:
+        """Read a model written by :meth:`save`.
+
+        Parameters
+        ----------
+        path : str or os.PathLike
+
+        Returns
+        -------
+        CVAEDMP
+
+        Raises
+        ------
+        ModelFileError
+            (a ValueError) if the file is missing, truncated, not a model or of another
+            format version; the message says which.
+        """
+        content = io.load_model(path)
+        try:
+            model = cls(
+                ModelConfig.from_dict(content["model_config"]), DMPConfig(**content["dmp_config"])
+            )
+            model.task_names = tuple(content["task_names"])
+            dmp, cfg = model.dmp, model.config
+            model.network = CVAE(
+                dmp.n_dims,
+                dmp.n_steps,
+                len(model.task_names),
+                cfg.latent_dim,
+                cfg.channels,
+                cfg.encoder_hidden,
+                cfg.decoder_hidden,
+            )
+            model.network.load_state_dict(content["state_dict"])
+            model.force_mean, model.force_std = content["force_mean"], content["force_std"]
+            model.task_scale = content["task_scale"]
+        except (KeyError, TypeError, ValueError, RuntimeError) as err:
+            raise io.ModelFileError(
+                f"{os.fspath(path)}: inconsistent model content ({err})"
+            ) from None
+        return model
+
+    def with_config(self, **changes: object) -> CVAEDMP:
+        """A copy sharing the trained network, with some ``ModelConfig`` fields changed.
+
+        Only fields used after training (fine-tune, end correction) make a difference.
+
+        Returns
+        -------
+        CVAEDMP
+        """
+        other = type(self)(replace(self.config, **changes), self.dmp)
+        for name in ("task_names", "network", "force_mean", "force_std", "task_scale"):
+            setattr(other, name, getattr(self, name))
+        return other
+
+
+def _concatenate(parts: Sequence[Trajectories]) -> Trajectories:
+    return Trajectories(
+        *(np.concatenate([getattr(p, f) for p in parts]) for f in ("positions", "latents")),
+        tuple(t for p in parts for t in p.tasks),
+        *(np.concatenate([getattr(p, f) for p in parts]) for f in ("start", "goal")),
+    )
+
+
+def _best_task(result: FinetuneResult, n_tasks: int) -> FinetuneResult:
+    """Per trajectory, the task (of ``n_tasks`` blocks of equal size) with the lowest loss."""
+    size = len(result.loss) // n_tasks
+    best = result.loss.reshape(n_tasks, size).argmin(0) * size + np.arange(size)
+    t = result.trajectories
+    return FinetuneResult(
+        Trajectories(
+            t.positions[best],
+            t.latents[best],
+            tuple(t.tasks[i] for i in best),
+            t.start[best],
+            t.goal[best],
+        ),
+        result.initial[best],
+        result.loss[best],
+        result.via_distance[best],
+    )

@@ -1,0 +1,240 @@
+"""The CVAEDMP model: training, generation, fine-tune, save / load and input errors."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+from cvae_dmp import CVAEDMP, Dataset, DMPConfig, fit_weights, forcing, rollout
+from cvae_dmp.data import UnknownTaskError
+from cvae_dmp.evaluation import spread_ratio
+from cvae_dmp.model import ModelConfig, ModelFileError, augment
+from cvae_dmp.model.io import FORMAT, save_model
+
+SMALL = ModelConfig(epochs=80, batch_size=64, augment_per_demo=10, finetune_steps=60)
+TINY = ModelConfig(epochs=3, batch_size=64, augment_per_demo=2)
+START, GOAL = np.array([0.0, 1.0]), np.array([1.0, 0.0])
+
+
+@pytest.fixture(scope="module")
+def data() -> Dataset:
+    return Dataset.builtin(digits=("1", "2"), n_per_task=10)
+
+
+@pytest.fixture(scope="module")
+def model(data: Dataset) -> CVAEDMP:
+    return CVAEDMP(SMALL).fit(data, progress=False)
+
+
+def test_generate_shapes_and_ends(model: CVAEDMP) -> None:
+    goals = GOAL + 0.3 * np.random.default_rng(1).standard_normal((7, 2))
+    out = model.generate("2", START, goals)
+    assert out.positions.shape == (7, 100, 2)
+    assert out.latents.shape == (7, SMALL.latent_dim)
+    assert out.tasks == ("2",) * 7
+    np.testing.assert_allclose(out.positions[:, 0], np.broadcast_to(START, (7, 2)), atol=1e-12)
+    np.testing.assert_allclose(out.positions[:, -1], goals, atol=1e-9)
+    single = model.generate("1", START, GOAL, n=3)
+    assert single.positions.shape == (3, 100, 2)
+
+
+def test_end_error_without_correction_is_small_but_not_zero(model: CVAEDMP) -> None:
+    plain = model.with_config(end_correction=False).generate("1", START, GOAL, n=5)
+    error = np.linalg.norm(plain.positions[:, -1] - GOAL, axis=1)
+    assert 0 < error.max() < 0.05
+
+
+def test_mean_latent_is_deterministic_and_samples_vary(model: CVAEDMP) -> None:
+    a = model.generate("1", START, GOAL, n=2, sample=False).positions
+    np.testing.assert_array_equal(a[0], a[1])
+    b = model.generate("1", START, GOAL, n=2, sample=True).positions
+    assert np.abs(b[0] - b[1]).max() > 1e-4
+
+
+def test_training_is_reproducible(data: Dataset) -> None:
+    first, again = (CVAEDMP(TINY).fit(data, progress=False) for _ in range(2))
+    for p, q in zip(first.network.parameters(), again.network.parameters(), strict=True):
+        torch.testing.assert_close(p, q, rtol=0, atol=0)
+    np.testing.assert_array_equal(
+        first.generate("1", START, GOAL, n=3).positions,
+        again.generate("1", START, GOAL, n=3).positions,
+    )
+    other = CVAEDMP(ModelConfig(**{**TINY.to_dict(), "seed": 1})).fit(data, progress=False)
+    assert not torch.equal(
+        other.network.decoder.layers[0].weight, first.network.decoder.layers[0].weight
+    )
+
+
+def test_spread_ratio_is_near_one(data: Dataset, model: CVAEDMP) -> None:
+    for task in data.task_names:
+        assert 0.5 <= spread_ratio(model, data, task) <= 1.5
+
+
+def test_gradient_flows_through_the_rust_adjoint(model: CVAEDMP) -> None:
+    tasks = torch.tensor([0, 1])
+    start = torch.tensor(np.array([START, START]))
+    goal = torch.tensor(np.array([GOAL, GOAL + 0.1]))
+    frame = model.frame(start, goal)
+    with torch.no_grad():
+        force = model._decode(torch.zeros(2, SMALL.latent_dim), tasks)
+    force.requires_grad_(True)
+    target = torch.tensor([[0.3, 0.4]], dtype=torch.float64)
+
+    def loss(f: torch.Tensor) -> torch.Tensor:
+        y = model.trajectory(f, tasks, start, frame)
+        return (y[:, 40:60] - target).square().sum()
+
+    loss(force).backward()
+    grad = force.grad
+    assert grad.abs().max() > 0
+    step = 1e-6
+    for index in [(0, 10, 0), (1, 55, 1), (1, 95, 0)]:
+        bumped = force.detach().clone()
+        bumped[index] += step
+        lowered = force.detach().clone()
+        lowered[index] -= step
+        numeric = (loss(bumped) - loss(lowered)) / (2 * step)
+        assert float(numeric) == pytest.approx(float(grad[index]), rel=1e-5, abs=1e-8)
+
+
+def test_finetune_trainable_layer_gets_gradients(model: CVAEDMP) -> None:
+    decoder = model.network.decoder
+    weight = decoder.layers[-1].weight.detach().clone().requires_grad_(True)
+    tasks = torch.tensor([1])
+    start, goal = torch.tensor(START[None]), torch.tensor(GOAL[None])
+    with torch.no_grad():
+        h = decoder.features(torch.zeros(1, SMALL.latent_dim), model.network.condition(tasks), 2)
+    out = (h @ weight.T + decoder.layers[-1].bias).reshape(1, *decoder.shape)
+    y = model.trajectory(model.denormalise(out), tasks, start, model.frame(start, goal))
+    torch.nn.functional.mse_loss(y[:, 50], torch.tensor([[0.2, 0.5]])).backward()
+    assert torch.isfinite(weight.grad).all() and weight.grad.abs().max() > 0
+
+
+def test_finetune_reaches_via_point(model: CVAEDMP) -> None:
+    goals = GOAL + 0.3 * np.random.default_rng(2).standard_normal((4, 2))
+    untuned = model.generate("2", START, goals)
+    via = untuned.positions[:, 50][:, None] + np.array([-0.2, 0.0])
+    result = model.finetune(untuned, via_points=via)
+    before = model.finetune(untuned, via_points=via).via_distance  # deterministic
+    np.testing.assert_array_equal(result.via_distance, before)
+    assert result.via_distance.max() < 0.01
+    assert np.linalg.norm(result.trajectories.positions[:, -1] - goals, axis=1).max() < 1e-6
+    shape = np.linalg.norm(result.trajectories.positions - untuned.positions, axis=2).mean()
+    assert shape < 0.05
+    np.testing.assert_array_equal(result.initial, untuned.positions)
+
+
+def test_finetune_several_via_points_with_times(model: CVAEDMP) -> None:
+    untuned = model.generate("1", START, GOAL, n=2, sample=False)
+    points = untuned.positions[0, [30, 70]] + np.array([[-0.1, 0.0], [0.1, 0.0]])
+    times = np.array([30, 70]) * model.dmp.dt
+    result = model.finetune("1", START, GOAL, via_points=points, via_times=times)
+    tuned = result.trajectories.positions[0]
+    reached = np.linalg.norm(tuned[[30, 70]] - points, axis=1)
+    initial = np.linalg.norm(untuned.positions[0, [30, 70]] - points, axis=1)
+    assert (reached < 0.3 * initial).all()
+    assert result.via_distance.shape == (1, 2)
+
+
+def test_finetune_chooses_the_task(model: CVAEDMP) -> None:
+    for task in ("1", "2"):
+        mean = model.generate(task, START, GOAL, sample=False).positions[0]
+        via = mean[[35, 65]]
+        result = model.finetune(None, START, GOAL, via_points=via)
+        assert result.trajectories.tasks == (task,)
+
+
+def test_save_load_round_trip(model: CVAEDMP, tmp_path) -> None:
+    path = tmp_path / "model.pt"
+    model.save(path)
+    loaded = CVAEDMP.load(path)
+    assert loaded.task_names == model.task_names
+    assert loaded.config == model.config and loaded.dmp == model.dmp
+    np.testing.assert_array_equal(
+        loaded.generate("2", START, GOAL, sample=False).positions,
+        model.generate("2", START, GOAL, sample=False).positions,
+    )
+    assert [p.name for p in tmp_path.iterdir()] == ["model.pt"]
+
+
+def test_load_rejects_bad_files(model: CVAEDMP, tmp_path) -> None:
+    good = tmp_path / "good.pt"
+    model.save(good)
+    truncated = tmp_path / "truncated.pt"
+    truncated.write_bytes(good.read_bytes()[:500])
+    with pytest.raises(ModelFileError, match="not a readable"):
+        CVAEDMP.load(truncated)
+    text = tmp_path / "text.pt"
+    text.write_text("hello")
+    with pytest.raises(ModelFileError, match="not a readable"):
+        CVAEDMP.load(text)
+    other = tmp_path / "other.pt"
+    torch.save({"weights": torch.zeros(3)}, other)
+    with pytest.raises(ModelFileError, match="not a cvae_dmp model"):
+        CVAEDMP.load(other)
+    future = tmp_path / "future.pt"
+    content = torch.load(good, weights_only=True)
+    torch.save({**content, "version": 99}, future)
+    with pytest.raises(ModelFileError, match="version 99"):
+        CVAEDMP.load(future)
+    broken = tmp_path / "broken.pt"
+    save_model(broken, {"format": FORMAT, "task_names": ["1"]})
+    with pytest.raises(ModelFileError, match="inconsistent"):
+        CVAEDMP.load(broken)
+    with pytest.raises(ModelFileError, match="no such model file"):
+        CVAEDMP.load(tmp_path / "missing.pt")
+
+
+def test_bad_inputs(model: CVAEDMP, data: Dataset) -> None:
+    with pytest.raises(UnknownTaskError, match=r"unknown task '9'.*known tasks"):
+        model.generate("9", START, GOAL)
+    with pytest.raises(ValueError, match=r"start: expected shape \(2,\)"):
+        model.generate("1", [0.0, 1.0, 2.0], GOAL)
+    with pytest.raises(ValueError, match="goal: contains NaN"):
+        model.generate("1", START, [np.nan, 0.0])
+    with pytest.raises(ValueError, match="singular"):
+        model.generate("1", START, START)
+    with pytest.raises(ValueError, match="out of reach"):
+        model.finetune("1", START, GOAL, via_points=[[5.0, 5.0]])
+    with pytest.raises(ValueError, match="at least one via-point"):
+        model.finetune("1", START, GOAL, via_points=np.zeros((0, 2)))
+    with pytest.raises(ValueError, match="via_times"):
+        model.finetune("1", START, GOAL, via_points=[[0.5, 0.5]], via_times=[2.0])
+    with pytest.raises(TypeError, match="Dataset"):
+        CVAEDMP(SMALL).fit(data.trajectories)
+    with pytest.raises(RuntimeError, match="not trained"):
+        CVAEDMP().generate("1", START, GOAL)
+
+
+def test_bad_data() -> None:
+    demos = Dataset.builtin(digits=("1",), n_per_task=3).trajectories.copy()
+    demos[1, 4, 0] = np.nan
+    with pytest.raises(ValueError, match="NaN"):
+        CVAEDMP(SMALL).fit(Dataset(demos, np.zeros(3, dtype=int), ("1",)))
+    with pytest.raises(ValueError, match="empty"):
+        CVAEDMP(SMALL).fit(Dataset(np.zeros((0, 100, 2)), np.zeros(0, dtype=int), ("1",)))
+    good = np.nan_to_num(demos)
+    with pytest.raises(ValueError, match=r"tasks \['7'\] have no trajectories"):
+        CVAEDMP(SMALL).fit(Dataset(good, np.zeros(3, dtype=int), ("1", "7")))
+    with pytest.raises(ValueError, match="do not fit the DMPConfig"):
+        CVAEDMP(SMALL, DMPConfig(n_steps=50)).fit(Dataset(good, np.zeros(3, dtype=int), ("1",)))
+    with pytest.raises(ValueError, match="finetune_frozen"):
+        ModelConfig(finetune_frozen=3)
+
+
+def test_augment(data: Dataset) -> None:
+    config = DMPConfig()
+    demos = data.trajectories[:4]
+    samples, source = augment(demos, config, 3, k=0.1, rng=np.random.default_rng(0))
+    assert samples.shape == (12, 100, 2)
+    np.testing.assert_array_equal(source, np.repeat(np.arange(4), 3))
+    np.testing.assert_allclose(samples[:, 0], demos[source, 0], atol=1e-12)
+    assert np.abs(samples[0] - samples[1]).max() > 1e-4
+    plain, _ = augment(demos, config, 1, k=0.0)
+    fitted = rollout(
+        forcing(fit_weights(demos, config), config, demos[:, 0], demos[:, -1]),
+        demos[:, 0],
+        demos[:, -1],
+        config,
+    )
+    np.testing.assert_allclose(plain, fitted, atol=1e-12)
