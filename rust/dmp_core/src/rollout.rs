@@ -161,9 +161,14 @@ fn integrate_lanes<T: Real, const N: usize>(
     }
 }
 
-/// Integrates a group of trajectories, eight, four, two or one lanes at a time.
-fn integrate<T: Real>(gains: StepGains<T>, input: &Lanes<T>, y: &mut [T], mut z: Option<&mut [T]>) {
-    let lanes = input.y0.len();
+/// A kernel over blocks of `N` lanes of a trajectory group, `N` known at compile time so
+/// that a block's states stay in registers.
+trait LaneKernel {
+    fn run<const N: usize>(&mut self, first: usize);
+}
+
+/// Runs `kernel` over `lanes` lanes in blocks of eight, four, two or one.
+fn in_lane_blocks(lanes: usize, kernel: &mut impl LaneKernel) {
     let mut first = 0;
     while first < lanes {
         let width = match lanes - first {
@@ -172,14 +177,27 @@ fn integrate<T: Real>(gains: StepGains<T>, input: &Lanes<T>, y: &mut [T], mut z:
             2..=3 => 2,
             _ => 1,
         };
-        let z = z.as_deref_mut();
         match width {
-            8 => integrate_lanes::<T, 8>(gains, input, first, y, z),
-            4 => integrate_lanes::<T, 4>(gains, input, first, y, z),
-            2 => integrate_lanes::<T, 2>(gains, input, first, y, z),
-            _ => integrate_lanes::<T, 1>(gains, input, first, y, z),
+            8 => kernel.run::<8>(first),
+            4 => kernel.run::<4>(first),
+            2 => kernel.run::<2>(first),
+            _ => kernel.run::<1>(first),
         }
         first += width;
+    }
+}
+
+/// The forward kernel of a group: inputs, gains and the outputs `y` (and `z`) `(c, L, d)`.
+struct Forward<'a, 'b, T> {
+    gains: StepGains<T>,
+    input: &'b Lanes<'a, T>,
+    y: &'b mut [T],
+    z: Option<&'b mut [T]>,
+}
+
+impl<T: Real> LaneKernel for Forward<'_, '_, T> {
+    fn run<const N: usize>(&mut self, first: usize) {
+        integrate_lanes::<T, N>(self.gains, self.input, first, self.y, self.z.as_deref_mut());
     }
 }
 
@@ -214,7 +232,13 @@ pub fn rollout<T: Real>(
             goal: &input.goal[first * d..(first + count) * d],
             scale: rows(input.scale, &ones, first, count, d),
         };
-        integrate(gains, &lanes, y_g, with_z.then_some(z_g));
+        let mut kernel = Forward {
+            gains,
+            input: &lanes,
+            y: y_g,
+            z: with_z.then_some(z_g),
+        };
+        in_lane_blocks(count * d, &mut kernel);
     });
     Ok(Trajectories {
         y,
@@ -345,49 +369,58 @@ pub struct RolloutGradients<T> {
     pub scale: Vec<T>,
 }
 
-/// One trajectory's arrays for [`adjoint_lanes`], rows of width `d`.
-struct AdjointLanes<'a, T> {
+/// A group of `c` trajectories for [`adjoint_lanes`]: force, grad_y, grad_z `(c, L, d)`,
+/// scale `(c, d)`; the outputs grad_force `(c, L, d)` and `[d y0 | d z0 | d goal | d scale]`
+/// `(c, 4, d)`. Lane `l` is dimension `l % d` of trajectory `l / d`.
+struct Backward<'a, 'b, T> {
+    gains: StepGains<T>,
+    dims: usize,
     force: &'a [T],
     scale: &'a [T],
     grad_y: &'a [T],
     grad_z: Option<&'a [T]>,
+    grad_force: &'b mut [T],
+    packed: &'b mut [T],
 }
 
-/// The reverse sweep of `docs/dynamics.md` over the columns `first..first + D` of one
-/// trajectory. Writes the force gradient into `grad_force` `(L, d)` and
-/// `[d y0 | d z0 | d goal | d scale]` into `out` `(4, d)`.
-#[inline(always)]
-fn adjoint_lanes<T: Real, const D: usize>(
-    gains: StepGains<T>,
-    sweep: &AdjointLanes<T>,
-    first: usize,
-    grad_force: &mut [T],
-    out: &mut [T],
-) {
-    let d = sweep.scale.len();
-    let lane = |v: &[T], k: usize| -> [T; D] { std::array::from_fn(|j| v[k * d + first + j]) };
-    let grad_z = |k: usize| sweep.grad_z.map_or([T::zero(); D], |gz| lane(gz, k));
-    let last = sweep.force.len() / d - 1;
-    let force_gain = lane(sweep.scale, 0).map(|s| gains.gain * s);
-    let mut lam_y = lane(sweep.grad_y, last);
-    let mut lam_z = grad_z(last);
-    for j in 0..D {
-        lam_z[j] += gains.gain * lam_y[j];
+impl<T: Real> LaneKernel for Backward<'_, '_, T> {
+    fn run<const N: usize>(&mut self, first: usize) {
+        adjoint_lanes::<T, N>(self, first);
     }
-    let (mut g_goal, mut g_scale) = ([T::zero(); D], [T::zero(); D]);
+}
+
+/// The reverse sweep of `docs/dynamics.md` over the lanes `first..first + N` of a group.
+#[inline(always)]
+fn adjoint_lanes<T: Real, const N: usize>(sweep: &mut Backward<T>, first: usize) {
+    let (gains, d) = (sweep.gains, sweep.dims);
+    let len = sweep.force.len() / (sweep.scale.len() / d);
+    let offset: [usize; N] = std::array::from_fn(|i| (first + i) / d * len + (first + i) % d);
+    let at = |v: &[T], k: usize| -> [T; N] { std::array::from_fn(|i| v[offset[i] + k * d]) };
+    let grad_z = |k: usize| sweep.grad_z.map_or([T::zero(); N], |gz| at(gz, k));
+    let last = len / d - 1;
+    let force_gain: [T; N] = std::array::from_fn(|i| gains.gain * sweep.scale[first + i]);
+    let mut lam_y = at(sweep.grad_y, last);
+    let mut lam_z = grad_z(last);
+    for i in 0..N {
+        lam_z[i] += gains.gain * lam_y[i];
+    }
+    let (mut g_goal, mut g_scale) = ([T::zero(); N], [T::zero(); N]);
     for k in (0..last).rev() {
-        let (f, gy, gz) = (lane(sweep.force, k), lane(sweep.grad_y, k), grad_z(k));
+        let (f, gy, gz) = (at(sweep.force, k), at(sweep.grad_y, k), grad_z(k));
         let through_y = if k > 0 { gains.gain } else { T::zero() };
-        for j in 0..D {
-            grad_force[k * d + first + j] = force_gain[j] * lam_z[j];
-            g_goal[j] += gains.spring * lam_z[j];
-            g_scale[j] += gains.gain * f[j] * lam_z[j];
-            lam_y[j] += gy[j] - gains.spring * lam_z[j];
-            lam_z[j] = gz[j] + gains.decay * lam_z[j] + through_y * lam_y[j];
+        for i in 0..N {
+            sweep.grad_force[offset[i] + k * d] = force_gain[i] * lam_z[i];
+            g_goal[i] += gains.spring * lam_z[i];
+            g_scale[i] += gains.gain * f[i] * lam_z[i];
+            lam_y[i] += gy[i] - gains.spring * lam_z[i];
+            lam_z[i] = gz[i] + gains.decay * lam_z[i] + through_y * lam_y[i];
         }
     }
-    for (c, values) in [lam_y, lam_z, g_goal, g_scale].iter().enumerate() {
-        out[c * d + first..c * d + first + D].copy_from_slice(values);
+    for i in 0..N {
+        let (t, j) = ((first + i) / d, (first + i) % d);
+        for (c, values) in [lam_y, lam_z, g_goal, g_scale].iter().enumerate() {
+            sweep.packed[t * 4 * d + c * d + j] = values[i];
+        }
     }
 }
 
@@ -418,25 +451,31 @@ pub fn rollout_adjoint<T: Real>(
         check_array("grad_z", gz, batch * len, "(B, L, d)")?;
     }
     let gains = StepGains::<T>::new(config);
-    let ones = vec![T::one(); d];
     let mut grad_force = vec![T::zero(); batch * len];
     // Per trajectory: [lambda_y -> d y0 | lambda_z -> d z0 | d goal | d scale], 4 x (d,).
     let mut packed = vec![T::zero(); batch * 4 * d];
-    for_each_trajectory(&mut grad_force, len, &mut packed, 4 * d, |b, gf, out| {
-        let sweep = AdjointLanes {
-            force: &force[b * len..(b + 1) * len],
-            scale: rows(scale, &ones, b, 1, d),
-            grad_y: &grad.y[b * len..(b + 1) * len],
-            grad_z: grad.z.map(|gz| &gz[b * len..(b + 1) * len]),
-        };
-        for first in (0..d).step_by(2) {
-            if first + 2 <= d {
-                adjoint_lanes::<T, 2>(gains, &sweep, first, gf, out);
-            } else {
-                adjoint_lanes::<T, 1>(gains, &sweep, first, gf, out);
-            }
-        }
-    });
+    let ones = vec![T::one(); GROUP * d];
+    for_each_trajectory(
+        &mut grad_force,
+        GROUP * len,
+        &mut packed,
+        GROUP * 4 * d,
+        |group, gf, out| {
+            let (first, count) = (group * GROUP, gf.len() / len);
+            let span = first * len..(first + count) * len;
+            let mut kernel = Backward {
+                gains,
+                dims: d,
+                force: &force[span.clone()],
+                scale: rows(scale, &ones, first, count, d),
+                grad_y: &grad.y[span.clone()],
+                grad_z: grad.z.map(|gz| &gz[span.clone()]),
+                grad_force: gf,
+                packed: out,
+            };
+            in_lane_blocks(count * d, &mut kernel);
+        },
+    );
     let column = |c: usize| -> Vec<T> {
         packed
             .chunks(4 * d)
