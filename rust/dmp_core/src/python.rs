@@ -146,6 +146,20 @@ fn optional_values<'a, T: Float>(
     array.as_ref().map(|a| values(a, name)).transpose()
 }
 
+/// The batch size of an array that must have `rank` dimensions.
+fn batch_of<T: Float>(
+    array: &PyReadonlyArrayDyn<'_, T>,
+    name: &str,
+    rank: usize,
+) -> PyResult<usize> {
+    match array.shape() {
+        [batch, ..] if array.ndim() == rank => Ok(*batch),
+        shape => Err(PyValueError::new_err(format!(
+            "{name}: expected {rank} dimensions, got shape {shape:?}"
+        ))),
+    }
+}
+
 /// A new numpy array of shape `shape` holding `data`.
 fn array<'py, T: Element>(
     py: Python<'py>,
@@ -187,15 +201,13 @@ fn basis_parameters<'py>(py: Python<'py>, config: &Config) -> PyResult<Bound<'py
 fn rollout_typed<'py, T: Float>(
     py: Python<'py>,
     config: &DmpConfig,
-    arrays: [Option<&Bound<'py, PyAny>>; 5],
+    required: [&Bound<'py, PyAny>; 3],
+    optional: [Option<&Bound<'py, PyAny>>; 2],
     with_z: bool,
 ) -> PyResult<Bound<'py, PyAny>> {
-    let [force, y0, goal, z0, scale] = arrays;
-    let force = read::<T>(force.expect("force is required"), "force")?;
-    let (y0, goal) = (
-        read::<T>(y0.expect("y0"), "y0")?,
-        read::<T>(goal.expect("goal"), "goal")?,
-    );
+    let ([force, y0, goal], [z0, scale]) = (required, optional);
+    let force = read::<T>(force, "force")?;
+    let (y0, goal) = (read::<T>(y0, "y0")?, read::<T>(goal, "goal")?);
     let (z0, scale) = (
         read_optional::<T>(z0, "z0")?,
         read_optional::<T>(scale, "scale")?,
@@ -231,8 +243,11 @@ fn rollout<'py>(
     scale: Option<&Bound<'py, PyAny>>,
     with_z: bool,
 ) -> PyResult<Bound<'py, PyAny>> {
-    let arrays = [Some(force), Some(y0), Some(goal), z0, scale];
-    by_dtype!(force, rollout_typed(py, &config.inner, arrays, with_z))
+    let (required, optional) = ([force, y0, goal], [z0, scale]);
+    by_dtype!(
+        force,
+        rollout_typed(py, &config.inner, required, optional, with_z)
+    )
 }
 
 fn rollout_adjoint_typed<'py, T: Float>(
@@ -254,7 +269,7 @@ fn rollout_adjoint_typed<'py, T: Float>(
     };
     let g = py.detach(|| crate::rollout::rollout_adjoint(config, f, s, &grad))?;
     let shape = force.shape().to_vec();
-    let rows = [shape[0], config.n_dims];
+    let rows = [batch_of(&force, "force", 3)?, config.n_dims];
     let items = vec![
         array(py, g.force, &shape)?,
         array(py, g.y0, &rows)?,
@@ -319,15 +334,14 @@ fn inverse_dynamics<'py>(
 fn step_typed<'py, T: Float>(
     py: Python<'py>,
     config: &DmpConfig,
-    arrays: [Option<&Bound<'py, PyAny>>; 5],
+    required: [&Bound<'py, PyAny>; 4],
+    scale: Option<&Bound<'py, PyAny>>,
     k: &Bound<'py, PyAny>,
     n_steps: u64,
 ) -> PyResult<Bound<'py, PyAny>> {
-    let [y, z, force, goal, scale] = arrays;
-    let y = read::<T>(y.expect("y is required"), "y")?;
-    let z = read::<T>(z.expect("z is required"), "z")?;
-    let force = read::<T>(force.expect("force is required"), "force")?;
-    let goal = read::<T>(goal.expect("goal is required"), "goal")?;
+    let [y, z, force, goal] = required;
+    let (y, z) = (read::<T>(y, "y")?, read::<T>(z, "z")?);
+    let (force, goal) = (read::<T>(force, "force")?, read::<T>(goal, "goal")?);
     let scale = read_optional::<T>(scale, "scale")?;
     let k: PyReadonlyArrayDyn<'py, u64> = k
         .extract()
@@ -368,8 +382,11 @@ fn step<'py>(
     scale: Option<&Bound<'py, PyAny>>,
     n_steps: u64,
 ) -> PyResult<Bound<'py, PyAny>> {
-    let arrays = [Some(y), Some(z), Some(force), Some(goal), scale];
-    by_dtype!(y, step_typed(py, &config.inner, arrays, k, n_steps))
+    let required = [y, z, force, goal];
+    by_dtype!(
+        y,
+        step_typed(py, &config.inner, required, scale, k, n_steps)
+    )
 }
 
 fn forcing_typed<'py, T: Float>(
@@ -388,7 +405,7 @@ fn forcing_typed<'py, T: Float>(
         y0: values(&y0, "y0")?,
         goal: values(&goal, "goal")?,
     };
-    let batch = weights.shape()[0];
+    let batch = batch_of(&weights, "weights", 3)?;
     let basis = T::basis(config);
     let (d, l) = (config.inner.n_dims, config.inner.n_steps);
     match optional_values(&grad_force, "grad_force")? {
@@ -447,7 +464,7 @@ fn fit_weights_typed<'py, T: Float>(
     let weights =
         py.detach(|| crate::forcing::fit_weights(T::basis(config), yv, regularization))?;
     let (d, n) = (config.inner.n_dims, config.inner.n_basis);
-    array(py, weights, &[y.shape()[0], d, n])
+    array(py, weights, &[batch_of(&y, "y", 3)?, d, n])
 }
 
 /// Ridge least-squares weights `(B, d, N)` of demonstrations `(B, L, d)`.

@@ -1,0 +1,33 @@
+"""The private extension itself: misuse raises ValueError or TypeError, never a panic."""
+
+import numpy as np
+import pytest
+from cvae_dmp import DMPConfig, _core
+from cvae_dmp.dynamics.config import core_config
+
+CONFIG = core_config(DMPConfig())
+FORCE = np.zeros((2, 100, 2))
+ROWS = np.zeros((2, 2))
+CASES = {
+    "rollout with a flat force": lambda: _core.rollout(CONFIG, np.zeros(7), ROWS, ROWS),
+    "rollout with int arrays": lambda: _core.rollout(CONFIG, FORCE.astype(int), ROWS, ROWS),
+    "rollout with mixed dtypes": lambda: _core.rollout(CONFIG, FORCE, ROWS.astype("f4"), ROWS),
+    "adjoint with a 0-d force": lambda: _core.rollout_adjoint(CONFIG, np.zeros(()), None, FORCE),
+    "forcing with 1-d weights": lambda: _core.forcing(CONFIG, np.zeros(100), ROWS, ROWS),
+    "fit with 2-d y": lambda: _core.fit_weights(CONFIG, np.zeros((100, 2)), 1e-8),
+    "fit with negative regularization": lambda: _core.fit_weights(CONFIG, FORCE + 1, -1.0),
+    "via with 2-d points": lambda: _core.via_point_distance(FORCE, np.zeros((3, 2))),
+    "step with float indices": lambda: _core.step(CONFIG, ROWS, ROWS, np.zeros(2), FORCE, ROWS),
+    "step with too few indices": lambda: _core.step(
+        CONFIG, ROWS, ROWS, np.zeros(1, dtype=np.uint64), FORCE, ROWS
+    ),
+    "non-contiguous input": lambda: _core.inverse_dynamics(CONFIG, FORCE[:, ::-1]),
+    "negative count in a config": lambda: _core.Config(-1, 50, 100, 25, 6.25, 4, 1, 1, "none"),
+    "unknown scaling": lambda: _core.Config(2, 50, 100, 25, 6.25, 4, 1, 1, "affine"),
+}
+
+
+@pytest.mark.parametrize("call", CASES.values(), ids=CASES.keys())
+def test_misuse_raises_a_python_error(call):
+    with pytest.raises((ValueError, TypeError)):
+        call()
