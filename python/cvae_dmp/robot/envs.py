@@ -1,0 +1,367 @@
+"""Goal-conditioned table-top environments in PyBullet: reach, push, pick-and-place.
+
+A Franka Panda from ``pybullet_data`` (the paper's Baxter is not shipped there) stands at
+``(-0.6, 0, 0)`` next to a table whose top is the plane ``z = 0``; a 4 cm cube lies on it.
+The interface follows gym's Fetch tasks: dict observations ``observation`` /
+``achieved_goal`` / ``desired_goal``, a vectorised :meth:`TableEnv.compute_reward` and an
+``is_success`` entry in ``info``. The action is the end-effector displacement (``x, y, z``,
+times ``ACTION_SCALE`` metres), plus the change of the finger opening where the gripper is
+free; the hand points down and the joints follow damped inverse kinematics, with
+``N_SUBSTEPS`` physics steps of ``TIMESTEP`` seconds per action. Everything runs headless
+(``pybullet.DIRECT``), one physics server per environment, deterministic for a seed.
+
+The observation is laid out as in panda-gym: end-effector position and velocity, the finger
+width (where the gripper is free), then the cube's position, orientation (Euler angles),
+linear and angular velocity.
+"""
+
+from __future__ import annotations
+
+from typing import Any, ClassVar
+
+import gymnasium as gym
+import numpy as np
+import pybullet
+import pybullet_data
+from gymnasium import spaces
+from pybullet_utils.bullet_client import BulletClient
+
+__all__ = [
+    "ACTION_SCALE",
+    "CUBE_HALF",
+    "FINGER_DEPTH",
+    "PickPlaceEnv",
+    "PushEnv",
+    "ReachEnv",
+    "TableEnv",
+]
+
+TIMESTEP = 1.0 / 500.0
+N_SUBSTEPS = 20
+ACTION_SCALE = 0.05
+CUBE_HALF = 0.02
+FINGER_DEPTH = 0.011  # the finger tips lie this far below the grasp target point
+_EE_LINK = 11
+_ARM = (0, 1, 2, 3, 4, 5, 6)
+_FINGERS = (9, 10)
+_NEUTRAL = (0.00, 0.41, 0.00, -1.85, 0.00, 2.26, 0.79)
+_FORCES = (87.0, 87.0, 87.0, 87.0, 12.0, 120.0, 120.0)
+_DOWN = (1.0, 0.0, 0.0, 0.0)  # quaternion (x, y, z, w): the hand points down
+_BASE = (-0.6, 0.0, 0.0)
+_RANGE = 0.15  # cube and goal xy in [-_RANGE, _RANGE]^2
+_TOUCH = np.array([0.0, 0.0, CUBE_HALF + FINGER_DEPTH])  # cube centre -> reach goal
+
+
+class TableEnv(gym.Env):
+    """The shared scene: robot, table, cube and a goal marker.
+
+    Parameters
+    ----------
+    render_mode : {"rgb_array"}, optional
+        ``render()`` returns an ``(H, W, 3)`` uint8 image from the TinyRenderer.
+    distance_threshold : float
+        Success when ``|achieved_goal - desired_goal| < distance_threshold``.
+    block_gripper : bool
+        Keep the fingers closed and leave the gripper out of the action.
+    cube_mass, cube_friction : float
+        Mass (kg) and lateral friction of the cube (the table and fingers have 1.0).
+    """
+
+    metadata: ClassVar[dict[str, Any]] = {
+        "render_modes": ["rgb_array"],
+        "render_fps": 1.0 / (TIMESTEP * N_SUBSTEPS),
+    }
+
+    def __init__(
+        self,
+        render_mode: str | None = None,
+        distance_threshold: float = 0.05,
+        block_gripper: bool = True,
+        cube_mass: float = 0.5,
+        cube_friction: float = 0.5,
+    ) -> None:
+        if render_mode not in (None, "rgb_array"):
+            raise ValueError(f"render_mode: expected None or 'rgb_array', got {render_mode!r}")
+        self.render_mode = render_mode
+        self.distance_threshold = float(distance_threshold)
+        self.block_gripper = bool(block_gripper)
+        self.sim = BulletClient(connection_mode=pybullet.DIRECT)
+        self.sim.setAdditionalSearchPath(pybullet_data.getDataPath())
+        self.sim.setTimeStep(TIMESTEP)
+        self.sim.setGravity(0.0, 0.0, -9.81)
+        self.table = self.sim.loadURDF("plane.urdf")
+        self.robot = self.sim.loadURDF("franka_panda/panda.urdf", _BASE, useFixedBase=True)
+        for body, link, friction in (
+            (self.table, -1, 1.0),
+            *((self.robot, f, 1.0) for f in _FINGERS),
+        ):
+            self.sim.changeDynamics(body, link, lateralFriction=friction, spinningFriction=0.001)
+        box = self.sim.createCollisionShape(pybullet.GEOM_BOX, halfExtents=[CUBE_HALF] * 3)
+        look = self.sim.createVisualShape(
+            pybullet.GEOM_BOX, halfExtents=[CUBE_HALF] * 3, rgbaColor=[0.1, 0.8, 0.1, 1.0]
+        )
+        self.cube = self.sim.createMultiBody(cube_mass, box, look, [0.0, 0.0, CUBE_HALF])
+        self.sim.changeDynamics(self.cube, -1, lateralFriction=cube_friction)
+        ghost = self.sim.createVisualShape(
+            pybullet.GEOM_SPHERE, radius=0.015, rgbaColor=[0.9, 0.1, 0.1, 0.5]
+        )
+        self.marker = self.sim.createMultiBody(0.0, -1, ghost, [0.0, 0.0, 0.5])
+        n_action = 3 if self.block_gripper else 4
+        self.action_space = spaces.Box(-1.0, 1.0, shape=(n_action,), dtype=np.float32)
+        self.goal = np.zeros(3)
+        obs = self._obs()
+        self.observation_space = spaces.Dict(
+            {
+                key: spaces.Box(-10.0, 10.0, shape=value.shape, dtype=np.float32)
+                for key, value in obs.items()
+            }
+        )
+
+    # ----------------------------------------------------------------- the robot
+
+    def ee_position(self) -> np.ndarray:
+        """End-effector (grasp target) position, shape (3,)."""
+        return np.array(self.sim.getLinkState(self.robot, _EE_LINK)[0])
+
+    def finger_width(self) -> float:
+        """Distance between the fingers (m)."""
+        return float(sum(self.sim.getJointState(self.robot, f)[0] for f in _FINGERS))
+
+    def _drive(self, target: np.ndarray, width: float) -> None:
+        angles = self.sim.calculateInverseKinematics(
+            self.robot,
+            _EE_LINK,
+            target,
+            _DOWN,
+            jointDamping=[0.01] * 9,
+            maxNumIterations=50,
+            residualThreshold=1e-5,
+        )[: len(_ARM)]
+        self.sim.setJointMotorControlArray(
+            self.robot,
+            _ARM,
+            pybullet.POSITION_CONTROL,
+            targetPositions=angles,
+            forces=_FORCES,
+        )
+        self.sim.setJointMotorControlArray(
+            self.robot,
+            _FINGERS,
+            pybullet.POSITION_CONTROL,
+            targetPositions=[width / 2.0] * 2,
+            forces=[170.0, 170.0],
+        )
+
+    # ---------------------------------------------------------------- gym interface
+
+    def _obs(self) -> dict[str, np.ndarray]:
+        link = self.sim.getLinkState(self.robot, _EE_LINK, computeLinkVelocity=1)
+        robot = [link[0], link[6]] + ([] if self.block_gripper else [[self.finger_width()]])
+        cube, orientation = self.sim.getBasePositionAndOrientation(self.cube)
+        velocity, spin = self.sim.getBaseVelocity(self.cube)
+        rotation = self.sim.getEulerFromQuaternion(orientation)
+        observation = np.concatenate([*robot, cube, rotation, velocity, spin])
+        return {
+            "observation": observation.astype(np.float32),
+            "achieved_goal": self._achieved().astype(np.float32),
+            "desired_goal": self._desired().astype(np.float32),
+        }
+
+    def cube_position(self) -> np.ndarray:
+        """Centre of the cube, shape (3,)."""
+        return np.array(self.sim.getBasePositionAndOrientation(self.cube)[0])
+
+    def _achieved(self) -> np.ndarray:
+        return self.cube_position()
+
+    def _desired(self) -> np.ndarray:
+        return self.goal.copy()
+
+    def _sample_scene(self) -> tuple[np.ndarray, np.ndarray]:
+        """Cube and goal positions (3,) for a new episode, from ``self.np_random``."""
+        raise NotImplementedError
+
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+        """Put the arm in its neutral pose and draw the cube and the goal (seeded)."""
+        super().reset(seed=seed)
+        for joint, angle in zip(_ARM, _NEUTRAL, strict=True):
+            self.sim.resetJointState(self.robot, joint, angle)
+        for finger in _FINGERS:
+            self.sim.resetJointState(self.robot, finger, 0.0 if self.block_gripper else 0.04)
+        cube, self.goal = self._sample_scene()
+        self.sim.resetBasePositionAndOrientation(self.cube, cube, [0.0, 0.0, 0.0, 1.0])
+        self.sim.resetBaseVelocity(self.cube, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0])
+        self.sim.resetBasePositionAndOrientation(self.marker, self._desired(), [0, 0, 0, 1])
+        self._drive(self.ee_position(), 0.0 if self.block_gripper else 0.08)
+        obs = self._obs()
+        return obs, {"is_success": self._success(obs)}
+
+    def step(
+        self, action: np.ndarray
+    ) -> tuple[dict[str, np.ndarray], float, bool, bool, dict[str, Any]]:
+        """Move the end effector by ``ACTION_SCALE * action[:3]`` (clipped to [-1, 1]).
+
+        The episode terminates on success, as in panda-gym.
+        """
+        action = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
+        if action.shape != self.action_space.shape:
+            raise ValueError(
+                f"action: expected shape {self.action_space.shape}, got {action.shape}"
+            )
+        target = self.ee_position() + ACTION_SCALE * action[:3]
+        target[2] = max(target[2], 0.0)
+        width = (
+            0.0 if self.block_gripper else np.clip(self.finger_width() + 0.2 * action[3], 0, 0.08)
+        )
+        self._drive(target, width)
+        for _ in range(N_SUBSTEPS):
+            self.sim.stepSimulation()
+        obs = self._obs()
+        if self._tracks_cube():
+            self.sim.resetBasePositionAndOrientation(self.marker, self._desired(), [0, 0, 0, 1])
+        success = self._success(obs)
+        reward = float(self.compute_reward(obs["achieved_goal"], obs["desired_goal"], {}))
+        return obs, reward, success, False, {"is_success": success}
+
+    def _tracks_cube(self) -> bool:
+        return False
+
+    def _success(self, obs: dict[str, np.ndarray]) -> bool:
+        return bool(self.is_success(obs["achieved_goal"], obs["desired_goal"]))
+
+    def is_success(self, achieved_goal: np.ndarray, desired_goal: np.ndarray) -> np.ndarray:
+        """Whether each achieved goal lies within ``distance_threshold`` of its desired goal.
+
+        Parameters
+        ----------
+        achieved_goal, desired_goal : ndarray, shape (3,) or (B, 3)
+
+        Returns
+        -------
+        ndarray of bool, shape () or (B,)
+        """
+        distance = np.linalg.norm(np.asarray(achieved_goal) - np.asarray(desired_goal), axis=-1)
+        return np.asarray(distance < self.distance_threshold)
+
+    def compute_reward(
+        self, achieved_goal: np.ndarray, desired_goal: np.ndarray, info: Any
+    ) -> np.ndarray:
+        """Sparse reward: 0 on success, -1 otherwise (vectorised as in Fetch).
+
+        Parameters
+        ----------
+        achieved_goal, desired_goal : ndarray, shape (3,) or (B, 3)
+        info : Any
+            Unused (the gymnasium-robotics signature).
+
+        Returns
+        -------
+        ndarray of float32, shape () or (B,)
+        """
+        return self.is_success(achieved_goal, desired_goal).astype(np.float32) - 1.0
+
+    def render(self) -> np.ndarray | None:
+        """An ``(H, W, 3)`` uint8 TinyRenderer image, or None without ``rgb_array``."""
+        if self.render_mode != "rgb_array":
+            return None
+        width, height = 320, 240
+        view = self.sim.computeViewMatrixFromYawPitchRoll(
+            cameraTargetPosition=[-0.1, 0.0, 0.0],
+            distance=0.9,
+            yaw=60,
+            pitch=-35,
+            roll=0,
+            upAxisIndex=2,
+        )
+        proj = self.sim.computeProjectionMatrixFOV(60, width / height, 0.05, 5.0)
+        image = self.sim.getCameraImage(
+            width, height, view, proj, renderer=pybullet.ER_TINY_RENDERER
+        )[2]
+        return np.reshape(np.asarray(image, dtype=np.uint8), (height, width, 4))[:, :, :3]
+
+    def close(self) -> None:
+        """Disconnect the physics server."""
+        if self.sim is not None:
+            self.sim.disconnect()
+            self.sim = None
+
+    def _draw_xy(self) -> np.ndarray:
+        """A point of the table area ``[-_RANGE, _RANGE]^2``, shape (2,)."""
+        return self.np_random.uniform(-_RANGE, _RANGE, size=2)
+
+    def _cube_and_goal(self) -> tuple[np.ndarray, np.ndarray]:
+        """A cube on the table and a goal on it at least ``2 * distance_threshold`` away."""
+        cube = self._draw_xy()
+        goal = self._draw_xy()
+        while np.linalg.norm(goal - cube) < 2 * self.distance_threshold:
+            goal = self._draw_xy()
+        return np.append(cube, CUBE_HALF), np.append(goal, CUBE_HALF)
+
+
+class ReachEnv(TableEnv):
+    """Touch the top of the cube with the finger tips.
+
+    ``achieved_goal`` is the end-effector position, ``desired_goal`` the point above the
+    centre of the cube's top face where the closed finger tips rest on it (it follows the
+    cube if the cube is nudged). Success within 0.02 m, so the fingers really touch.
+    """
+
+    def __init__(self, render_mode: str | None = None) -> None:
+        super().__init__(render_mode, distance_threshold=0.02, block_gripper=True)
+
+    def _sample_scene(self) -> tuple[np.ndarray, np.ndarray]:
+        cube = np.append(self._draw_xy(), CUBE_HALF)
+        return cube, cube + _TOUCH
+
+    def _achieved(self) -> np.ndarray:
+        return self.ee_position()
+
+    def _desired(self) -> np.ndarray:
+        return self.cube_position() + _TOUCH
+
+    def _tracks_cube(self) -> bool:
+        return True
+
+
+class PushEnv(TableEnv):
+    """Push the cube to a goal on the table (fingers closed); success within 0.05 m."""
+
+    def __init__(self, render_mode: str | None = None) -> None:
+        super().__init__(render_mode, distance_threshold=0.05, block_gripper=True)
+
+    def _sample_scene(self) -> tuple[np.ndarray, np.ndarray]:
+        return self._cube_and_goal()
+
+
+class PickPlaceEnv(TableEnv):
+    """Grasp the cube, lift it and place it on the goal.
+
+    The gripper is free (4-D action); the goal lies on the table at least 0.1 m from the
+    cube, so the cube has to be carried. Success: the cube within 0.05 m of the goal and
+    resting on the table (its centre within ``PLACE_TOLERANCE`` of the goal's height), so a
+    cube carried over the goal does not count.
+    """
+
+    PLACE_TOLERANCE = 0.005
+
+    def __init__(self, render_mode: str | None = None) -> None:
+        super().__init__(render_mode, distance_threshold=0.05, block_gripper=False)
+
+    def _sample_scene(self) -> tuple[np.ndarray, np.ndarray]:
+        return self._cube_and_goal()
+
+    def is_success(self, achieved_goal: np.ndarray, desired_goal: np.ndarray) -> np.ndarray:
+        """Within ``distance_threshold`` of the goal and on the table.
+
+        Parameters
+        ----------
+        achieved_goal, desired_goal : ndarray, shape (3,) or (B, 3)
+
+        Returns
+        -------
+        ndarray of bool, shape () or (B,)
+        """
+        height = np.abs(np.asarray(achieved_goal)[..., 2] - np.asarray(desired_goal)[..., 2])
+        return super().is_success(achieved_goal, desired_goal) & (height < self.PLACE_TOLERANCE)
