@@ -1,4 +1,9 @@
-"""The ``cvae-dmp`` command line: train, evaluate, and the demo (the main job)."""
+"""The ``cvae-dmp`` command line: train, generate, finetune, evaluate, plot and the demo.
+
+Bad input (an unknown task, wrong dimensions, NaN demonstrations, an empty data set, a
+via-point out of reach, a missing or broken file) ends with exit code 2 and a message
+naming the problem.
+"""
 
 from __future__ import annotations
 
@@ -6,25 +11,61 @@ import argparse
 import json
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from cvae_dmp.data import Dataset
-from cvae_dmp.evaluation import evaluate, write_report
-from cvae_dmp.model import CVAEDMP
+from cvae_dmp.evaluation import BASELINES, evaluate, make_baselines, task_names, write_report
+from cvae_dmp.evaluation.figures import write_figures
+from cvae_dmp.evaluation.protocol import markdown
+from cvae_dmp.model import CVAEDMP, ModelConfig, Trajectories
+from cvae_dmp.robot.cli import add_parser as add_robot
+
+__all__ = ["FORMATS", "PAPER_TASKS", "build_parser", "load_dataset", "main", "table"]
 
 FORMATS = ("builtin", "smnist", "author", "lasa", "npz")
 PAPER_TASKS = ("1", "2", "3", "7")
+OUTPUT_SUFFIXES = (".npz", ".csv")
+
+
+class InputError(ValueError):
+    """Bad command-line input; the message names the option and the problem."""
 
 
 def load_dataset(data: str | None, data_format: str, tasks: Sequence[str] | None) -> Dataset:
-    """The data set of ``--data`` / ``--format``, restricted to ``tasks`` when given."""
-    if data_format != "builtin" and data is None:
-        raise SystemExit(f"cvae-dmp: --format {data_format} needs --data PATH")
+    """The data set of ``--data`` / ``--format``, restricted to ``tasks`` when given.
+
+    Parameters
+    ----------
+    data : str or None
+        File or folder (not for ``"builtin"``).
+    data_format : str
+        One of :data:`FORMATS`.
+    tasks : sequence of str or None
+        Task names as the data names them (digits ``"1"``, LASA file stems).
+
+    Returns
+    -------
+    Dataset
+
+    Raises
+    ------
+    InputError
+        Without ``--data`` for a file format, or for a missing path.
+    UnknownTaskError, ValueError
+        For unknown tasks or invalid data (NaN, empty, wrong shapes).
+    """
     if data_format == "builtin":
-        dataset = Dataset.builtin(digits=tuple(tasks) if tasks else PAPER_TASKS)
-    elif data_format == "smnist":
+        return Dataset.builtin(digits=tuple(tasks) if tasks else PAPER_TASKS)
+    if data is None:
+        raise InputError(f"--format {data_format} needs --data PATH")
+    if not Path(data).exists():
+        raise InputError(f"--data {data}: no such file or folder")
+    if data_format == "smnist":
         dataset = Dataset.from_smnist(data, digits=tuple(tasks) if tasks else None)
     elif data_format == "author":
         dataset = Dataset.from_author_digits(data, digits=tuple(tasks) if tasks else PAPER_TASKS)
@@ -35,17 +76,77 @@ def load_dataset(data: str | None, data_format: str, tasks: Sequence[str] | None
     return dataset.subset(tasks) if tasks else dataset
 
 
-def table(report: dict[str, dict[str, float]]) -> dict[str, Any]:
-    """The report of :func:`cvae_dmp.evaluation.evaluate` in the CLI's JSON layout."""
-    out: dict[str, Any] = {"train_s": report.get("train", {}).get("train_s")}
-    out["tasks"] = {task: values for task, values in report.items() if task != "train"}
+def table(report: dict[str, Any]) -> dict[str, Any]:
+    """A report of :func:`cvae_dmp.evaluation.evaluate` in the CLI's JSON layout.
+
+    Parameters
+    ----------
+    report : dict
+
+    Returns
+    -------
+    dict
+        ``{"train_s", "tasks": {task: metrics}, "baselines": {name: {task: metrics}},
+        "baseline_train_s": {name: s}}``.
+    """
+    return {
+        "train_s": report.get("train", {}).get("train_s"),
+        "tasks": {task: report[task] for task in task_names(report)},
+        "baselines": report.get("baselines", {}),
+        "baseline_train_s": report.get("baseline_train_s", {}),
+    }
+
+
+def _config(args: argparse.Namespace) -> ModelConfig:
+    """The default ModelConfig with the ``--epochs`` ... options that were given."""
+    changes = {
+        name: getattr(args, name)
+        for name in ("epochs", "augment_per_demo", "finetune_steps")
+        if getattr(args, name) is not None
+    }
+    return replace(ModelConfig(), seed=args.seed, **changes)
+
+
+def _load_model(path: str) -> CVAEDMP:
+    if not Path(path).is_file():
+        raise InputError(f"--model {path}: no such file")
+    return CVAEDMP.load(path)
+
+
+def _output(path: str) -> Path:
+    out = Path(path)
+    if out.suffix not in OUTPUT_SUFFIXES:
+        raise InputError(f"--out {path}: expected a .npz or .csv file")
+    out.parent.mkdir(parents=True, exist_ok=True)
     return out
+
+
+def _write_trajectories(positions: np.ndarray, tasks: Sequence[str], out: Path) -> None:
+    """Trajectories in the npz / csv layout of :class:`Dataset` (readable by ``--format``)."""
+    names = tuple(dict.fromkeys(tasks))
+    labels = np.array([names.index(t) for t in tasks], dtype=np.int64)
+    dataset = Dataset(positions, labels, names)
+    if out.suffix == ".npz":
+        dataset.to_npz(out)
+    else:
+        dataset.to_csv(out)
+
+
+def _baselines(args: argparse.Namespace, model: CVAEDMP, config: ModelConfig) -> list:
+    names = () if "none" in args.baselines else tuple(args.baselines)
+    baselines, notes = make_baselines(names, config, model.dmp)
+    for note in notes:
+        print(f"cvae-dmp: {note}", file=sys.stderr)
+    return baselines
+
+
+# ----------------------------------------------------------------------- commands
 
 
 def _train(args: argparse.Namespace) -> None:
     dataset = load_dataset(args.data, args.format, args.tasks)
     begin = time.perf_counter()
-    model = CVAEDMP().fit(dataset)
+    model = CVAEDMP(_config(args)).fit(dataset, progress=False)
     model.save(args.out)
     print(
         f"trained on {len(dataset)} demonstrations of {dataset.task_names} in "
@@ -53,67 +154,235 @@ def _train(args: argparse.Namespace) -> None:
     )
 
 
+def _generate(args: argparse.Namespace) -> None:
+    model = _load_model(args.model)
+    out = _output(args.out)
+    result = model.generate(args.task, args.start, args.goal, n=args.n, sample=not args.mean)
+    _write_trajectories(result.positions, result.tasks, out)
+    print(f"wrote {len(result)} trajectories of task {args.task} to {out}")
+
+
+def _finetune(args: argparse.Namespace) -> None:
+    model = _load_model(args.model)
+    out = _output(args.out)
+    source = None if args.task == "auto" else args.task
+    result = model.finetune(source, args.start, args.goal, via_points=args.via)
+    tuned: Trajectories = result.trajectories
+    _write_trajectories(tuned.positions, tuned.tasks, out)
+    distances = ", ".join(f"{d:.2g}" for d in result.via_distance[0])
+    end = float(np.linalg.norm(tuned.positions[0, -1] - tuned.goal[0]))
+    print(
+        f"task {tuned.tasks[0]}: via-point distances {distances}, end error {end:.2g}, "
+        f"loss {result.loss[0]:.3g}; wrote {out}"
+    )
+
+
 def _evaluate(args: argparse.Namespace) -> None:
     dataset = load_dataset(args.data, args.format, args.tasks)
-    model = CVAEDMP.load(args.model) if args.model else CVAEDMP()
-    report = evaluate(model, dataset, n_goals=args.goals, seed=args.seed, progress=True)
-    result = table(report)
-    text = json.dumps(result, indent=2)
+    config = _config(args)
+    model = _load_model(args.model) if args.model else CVAEDMP(config)
+    report = evaluate(
+        model,
+        dataset,
+        n_goals=args.goals,
+        seed=args.seed,
+        baselines=_baselines(args, model, model.config if args.model else config),
+    )
+    text = json.dumps(table(report), indent=2)
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)
         Path(args.json).write_text(text + "\n")
+    if args.markdown:
+        Path(args.markdown).parent.mkdir(parents=True, exist_ok=True)
+        Path(args.markdown).write_text(markdown(report))
     print(text)
+
+
+def _plot(args: argparse.Namespace) -> None:
+    model = _load_model(args.model)
+    dataset = load_dataset(args.data, args.format, args.tasks or model.task_names)
+    for path in write_figures(model, dataset, args.out, seed=args.seed):
+        print(f"wrote {path}")
 
 
 def _demo(args: argparse.Namespace) -> None:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     dataset = Dataset.builtin(digits=PAPER_TASKS, seed=args.seed)
-    model = CVAEDMP()
-    report = evaluate(model, dataset, n_goals=args.goals, seed=args.seed, progress=True)
+    config = _config(args)
+    model = CVAEDMP(config)
+    report = evaluate(
+        model,
+        dataset,
+        n_goals=args.goals,
+        seed=args.seed,
+        progress=True,
+        baselines=_baselines(args, model, config),
+    )
     model.save(out / "model.pt")
     json_path, md_path = write_report(report, out / "report")
+    figures = write_figures(model, dataset, out / "figures", seed=args.seed)
     print(md_path.read_text())
-    print(f"wrote {json_path}, {md_path} and {out / 'model.pt'}")
+    print(
+        f"wrote {json_path}, {md_path}, {out / 'model.pt'} and {len(figures)} figures in "
+        f"{out / 'figures'}"
+    )
+
+
+# ------------------------------------------------------------------------ parsers
+
+
+def _point(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not np.isfinite(value):
+        raise argparse.ArgumentTypeError(f"not a finite number: {text!r}")
+    return value
+
+
+def _data_arguments(sub: argparse.ArgumentParser) -> None:
+    sub.add_argument("--data", help="file or folder of the data set (not for builtin)")
+    sub.add_argument("--format", choices=FORMATS, default="builtin")
+    sub.add_argument("--tasks", nargs="+", help="task names, e.g. 1 2 3 7 or CShape")
+
+
+def _model_arguments(sub: argparse.ArgumentParser) -> None:
+    """Training options (ModelConfig defaults when not given) and the seed."""
+    sub.add_argument("--epochs", type=int, help="training epochs")
+    sub.add_argument("--augment-per-demo", type=int, help="augmented samples per demonstration")
+    sub.add_argument("--finetune-steps", type=int, help="Adam steps of a via-point fine-tune")
+    sub.add_argument("--seed", type=int, default=0)
+
+
+def _baseline_arguments(sub: argparse.ArgumentParser) -> None:
+    sub.add_argument(
+        "--baselines",
+        nargs="+",
+        choices=(*BASELINES, "none"),
+        default=list(BASELINES),
+        help="baselines run on the same goals (default: all; none: no baselines)",
+    )
+
+
+def _start_goal_arguments(sub: argparse.ArgumentParser) -> None:
+    sub.add_argument("--model", required=True, help="a model saved by train")
+    sub.add_argument("--start", type=_point, nargs="+", required=True, help="start point")
+    sub.add_argument("--goal", type=_point, nargs="+", required=True, help="goal point")
+    sub.add_argument("--out", required=True, help="trajectories to write (.npz or .csv)")
+
+
+def add_train(commands: argparse._SubParsersAction) -> None:
+    """Register ``train``."""
+    sub = commands.add_parser("train", help="train a model and save it")
+    _data_arguments(sub)
+    _model_arguments(sub)
+    sub.add_argument("--out", required=True, help="model file to write")
+    sub.set_defaults(run=_train)
+
+
+def add_generate(commands: argparse._SubParsersAction) -> None:
+    """Register ``generate``."""
+    sub = commands.add_parser("generate", help="trajectories of a task for a start and goal")
+    sub.add_argument("task", help="a task of the model")
+    _start_goal_arguments(sub)
+    sub.add_argument("-n", type=int, default=1, help="number of trajectories")
+    sub.add_argument("--mean", action="store_true", help="the mean latent instead of samples")
+    sub.set_defaults(run=_generate)
+
+
+def add_finetune(commands: argparse._SubParsersAction) -> None:
+    """Register ``finetune``."""
+    sub = commands.add_parser("finetune", help="bend a task's trajectory through via-points")
+    sub.add_argument("task", help="a task of the model, or auto (the task that fits best)")
+    _start_goal_arguments(sub)
+    sub.add_argument(
+        "--via",
+        type=_point,
+        nargs="+",
+        action="append",
+        required=True,
+        help="a via-point (repeat for several)",
+    )
+    sub.set_defaults(run=_finetune)
+
+
+def add_evaluate(commands: argparse._SubParsersAction) -> None:
+    """Register ``evaluate``."""
+    sub = commands.add_parser("evaluate", help="the paper's protocol and baselines, as JSON")
+    _data_arguments(sub)
+    _model_arguments(sub)
+    _baseline_arguments(sub)
+    sub.add_argument("--model", help="a saved model (else one is trained here)")
+    sub.add_argument("--json", help="where to write the table (JSON)")
+    sub.add_argument("--markdown", help="where to write the table (Markdown)")
+    sub.add_argument("--goals", type=int, default=50, help="random goals per task")
+    sub.set_defaults(run=_evaluate)
+
+
+def add_plot(commands: argparse._SubParsersAction) -> None:
+    """Register ``plot``."""
+    sub = commands.add_parser("plot", help="the paper's figures of a saved model (PNG)")
+    sub.add_argument("--model", required=True, help="a model saved by train")
+    sub.add_argument("--out", required=True, help="folder for the figures")
+    _data_arguments(sub)
+    sub.add_argument("--seed", type=int, default=0)
+    sub.set_defaults(run=_plot)
+
+
+def add_demo(commands: argparse._SubParsersAction) -> None:
+    """Register ``demo``."""
+    sub = commands.add_parser(
+        "demo", help="train on the built-in digits, evaluate, write the report and figures"
+    )
+    sub.add_argument("--out", default="results/demo", help="folder for report and figures")
+    sub.add_argument("--goals", type=int, default=50)
+    _model_arguments(sub)
+    _baseline_arguments(sub)
+    sub.set_defaults(run=_demo)
+
+
+#: The functions that register the subcommands, in help order; each takes the
+#: ``add_subparsers`` object (the one place to register more, e.g. the robot's).
+COMMANDS: tuple[Callable[[argparse._SubParsersAction], None], ...] = (
+    add_train,
+    add_generate,
+    add_finetune,
+    add_evaluate,
+    add_plot,
+    add_demo,
+    add_robot,
+)
 
 
 def build_parser() -> argparse.ArgumentParser:
-    """The argument parser of ``cvae-dmp``."""
+    """The argument parser of ``cvae-dmp``, with the subcommands of :data:`COMMANDS`."""
     parser = argparse.ArgumentParser(prog="cvae-dmp", description=__doc__)
     commands = parser.add_subparsers(dest="command", required=True)
-
-    def data_arguments(sub: argparse.ArgumentParser) -> None:
-        sub.add_argument("--data", help="file or folder of the data set (not for builtin)")
-        sub.add_argument("--format", choices=FORMATS, default="builtin")
-        sub.add_argument("--tasks", nargs="+", help="task names, e.g. 1 2 3 7 or CShape")
-
-    train = commands.add_parser("train", help="train a model and save it")
-    data_arguments(train)
-    train.add_argument("--out", required=True, help="model file to write")
-    train.set_defaults(run=_train)
-
-    evaluation = commands.add_parser("evaluate", help="the paper's protocol, as JSON")
-    data_arguments(evaluation)
-    evaluation.add_argument("--model", help="a saved model (else one is trained here)")
-    evaluation.add_argument("--json", help="where to write the table")
-    evaluation.add_argument("--goals", type=int, default=50, help="random goals per task")
-    evaluation.add_argument("--seed", type=int, default=0)
-    evaluation.set_defaults(run=_evaluate)
-
-    demo = commands.add_parser("demo", help="train on the built-in digits, evaluate, report")
-    demo.add_argument("--out", default="results/demo", help="folder for the report")
-    demo.add_argument("--goals", type=int, default=50)
-    demo.add_argument("--seed", type=int, default=0)
-    demo.set_defaults(run=_demo)
+    for register in COMMANDS:
+        register(commands)
     return parser
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of ``cvae-dmp``."""
+    """Entry point of ``cvae-dmp``.
+
+    Parameters
+    ----------
+    argv : sequence of str, optional
+        The arguments; ``sys.argv[1:]`` by default.
+
+    Returns
+    -------
+    int
+        0 on success, 2 for bad input (the message on stderr). Malformed options exit
+        through argparse (also with 2).
+    """
     args = build_parser().parse_args(argv)
     try:
         args.run(args)
-    except (ValueError, KeyError, OSError) as err:
+    except (ValueError, KeyError, OSError, ImportError) as err:
         print(f"cvae-dmp {args.command}: {err}", file=sys.stderr)
         return 2
     return 0

@@ -1,7 +1,9 @@
 """The paper's evaluation protocol: end, via-point and shape errors, timing, spread.
 
-Per task: start ``[0, 1]``, goals ``[1, 0] + 0.3 r`` (``r`` standard normal, ``n_goals`` of
-them); the via-point is the midpoint of the untuned trajectory shifted by ``-0.2`` in x.
+Per task: start ``[0, 1]``, goals ``[1, 0] + 0.3 r`` for digits (``r`` standard normal,
+``n_goals`` of them), the task's mean start and mean end ``+ 0.3 r`` for other tasks; the
+via-point is the midpoint of the untuned trajectory shifted by ``-0.2`` in x. Baselines
+(:mod:`cvae_dmp.evaluation.baselines`) run on the same starts and goals.
 """
 
 from __future__ import annotations
@@ -9,19 +11,35 @@ from __future__ import annotations
 import json
 import os
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import torch
 
-from cvae_dmp.data import Dataset
-from cvae_dmp.dynamics import via_point_distance
+from cvae_dmp.data import DIGITS, Dataset
+from cvae_dmp.dynamics import DMPConfig, via_point_distance
 from cvae_dmp.model import CVAEDMP
 from cvae_dmp.model.frame import to_canonical
 
-__all__ = ["METRICS", "evaluate", "spread_ratio", "write_report"]
+if TYPE_CHECKING:
+    from cvae_dmp.evaluation.baselines import Baseline
+
+__all__ = [
+    "METRICS",
+    "ProtocolCase",
+    "evaluate",
+    "evaluate_baseline",
+    "markdown",
+    "protocol_cases",
+    "protocol_via_points",
+    "spread_ratio",
+    "task_anchor",
+    "task_names",
+    "write_report",
+]
 
 #: The per-task metrics of :func:`evaluate`, in table order.
 METRICS: tuple[str, ...] = (
@@ -34,12 +52,112 @@ METRICS: tuple[str, ...] = (
     "spread_ratio",
 )
 
+#: Keys of a report of :func:`evaluate` that are not tasks.
+_REPORT_KEYS = frozenset({"train", "baselines", "baseline_train_s"})
 
-def _spread(y: np.ndarray, model: CVAEDMP) -> float:
+#: The paper's start and goal centre of the digit tasks (in 2-D).
+DIGIT_START, DIGIT_GOAL = np.array([0.0, 1.0]), np.array([1.0, 0.0])
+
+
+@dataclass(frozen=True)
+class ProtocolCase:
+    """The starts and random goals of one task.
+
+    Attributes
+    ----------
+    start : ndarray, shape (n_goals, d)
+    goals : ndarray, shape (n_goals, d)
+    """
+
+    start: np.ndarray
+    goals: np.ndarray
+
+
+def task_anchor(task: str, dataset: Dataset | None) -> tuple[np.ndarray, np.ndarray]:
+    """The protocol's start and goal centre of a task (see :func:`protocol_cases`).
+
+    Parameters
+    ----------
+    task : str
+    dataset : Dataset or None
+        Needed for a task that is not a digit.
+
+    Returns
+    -------
+    start, goal : ndarray, shape (d,)
+
+    Raises
+    ------
+    ValueError
+        For a non-digit task without a data set.
+    """
+    if task in DIGITS and (dataset is None or dataset.n_dims == 2):
+        return DIGIT_START, DIGIT_GOAL
+    if dataset is None:
+        raise ValueError(f"task {task!r} is not a digit: its start and goal need the Dataset")
+    demos = dataset.of_task(task)
+    return demos[:, 0].mean(0), demos[:, -1].mean(0)
+
+
+def protocol_cases(
+    tasks: Sequence[str], dataset: Dataset | None, n_goals: int, seed: int
+) -> dict[str, ProtocolCase]:
+    """The protocol's starts and goals of each task (shared by CVAEDMP and the baselines).
+
+    Digit tasks (``"0"`` ... ``"9"`` in 2-D) start at ``[0, 1]`` with goals ``[1, 0] + 0.3 r``;
+    other tasks start at the mean start of their demonstrations with goals at their mean
+    end ``+ 0.3 r`` (``r`` standard normal, drawn in task order from one generator).
+
+    Parameters
+    ----------
+    tasks : sequence of str
+    dataset : Dataset or None
+        Needed for tasks that are not digits.
+    n_goals : int
+        Goals per task, at least 1.
+    seed : int
+
+    Returns
+    -------
+    dict
+        Task name to :class:`ProtocolCase`.
+
+    Raises
+    ------
+    ValueError
+        For ``n_goals < 1`` or a non-digit task without a data set.
+    """
+    if n_goals < 1:
+        raise ValueError(f"n_goals must be >= 1, got {n_goals}")
+    rng = np.random.default_rng(seed)
+    cases = {}
+    for task in tasks:
+        start, centre = task_anchor(task, dataset)
+        goals = centre + 0.3 * rng.standard_normal((n_goals, start.shape[0]))
+        cases[task] = ProtocolCase(np.tile(start, (n_goals, 1)), goals)
+    return cases
+
+
+def _spread(y: np.ndarray, dmp: DMPConfig) -> float:
     """RMS distance to the mean trajectory in the canonical frame of each trajectory."""
     t = torch.from_numpy(y)
-    canonical = to_canonical(t, t[:, 0], t[:, -1], model.dmp)
+    canonical = to_canonical(t, t[:, 0], t[:, -1], dmp)
     return float((canonical - canonical.mean(0)).square().sum(-1).mean().sqrt())
+
+
+def _spread_ratio(
+    generate: Callable[[np.ndarray, np.ndarray], np.ndarray],
+    demos: np.ndarray,
+    dmp: DMPConfig,
+    n_per_demo: int,
+) -> float:
+    """Spread of ``generate(start, goal)`` at the demos' starts and goals over theirs."""
+    reference = _spread(demos, dmp)
+    if reference == 0.0:
+        return float("nan")
+    start = np.repeat(demos[:, 0], n_per_demo, 0)
+    goal = np.repeat(demos[:, -1], n_per_demo, 0)
+    return _spread(generate(start, goal), dmp) / reference
 
 
 def spread_ratio(model: CVAEDMP, dataset: Dataset, task: str, n_per_demo: int = 10) -> float:
@@ -59,13 +177,89 @@ def spread_ratio(model: CVAEDMP, dataset: Dataset, task: str, n_per_demo: int = 
     Returns
     -------
     float
-        About 1 when the latent carries the demonstrations' variety, 0 when it collapsed.
+        About 1 when the latent carries the demonstrations' variety, 0 when it collapsed
+        (NaN for a task with a single demonstration).
     """
-    demos = dataset.of_task(task)
-    start = np.repeat(demos[:, 0], n_per_demo, 0)
-    goal = np.repeat(demos[:, -1], n_per_demo, 0)
-    generated = model.generate(task, start, goal, sample=True).positions
-    return _spread(generated, model) / _spread(demos, model)
+    return _spread_ratio(
+        lambda start, goal: model.generate(task, start, goal, sample=True).positions,
+        dataset.of_task(task),
+        model.dmp,
+        n_per_demo,
+    )
+
+
+def _metrics(
+    y: np.ndarray, y_tuned: np.ndarray, goals: np.ndarray, via: np.ndarray, seconds: float
+) -> dict[str, float]:
+    """The protocol's errors of untuned ``y`` and tuned ``y_tuned`` ``(n, L, d)``."""
+    shape = np.linalg.norm(y_tuned - y, axis=2)
+    return {
+        "end_error": float(np.linalg.norm(y[:, -1] - goals, axis=1).mean()),
+        "end_error_tuned": float(np.linalg.norm(y_tuned[:, -1] - goals, axis=1).mean()),
+        "via_error": float(via_point_distance(y_tuned, via).mean()),
+        "shape_error": float(shape.mean()),
+        "shape_mse": float(np.square(shape).mean()),
+        "finetune_s": seconds / len(y),
+    }
+
+
+def protocol_via_points(y: np.ndarray) -> np.ndarray:
+    """The protocol's via-point of each trajectory: its midpoint shifted by -0.2 in x.
+
+    Parameters
+    ----------
+    y : ndarray, shape (n, L, d)
+        Untuned trajectories.
+
+    Returns
+    -------
+    ndarray, shape (n, 1, d)
+    """
+    shift = np.zeros(y.shape[2])
+    shift[0] = -0.2
+    return y[:, y.shape[1] // 2][:, None] + shift
+
+
+def evaluate_baseline(
+    baseline: Baseline, dataset: Dataset, cases: dict[str, ProtocolCase], dmp: DMPConfig
+) -> tuple[float, dict[str, dict[str, float]]]:
+    """Fit a baseline and run the protocol on the given cases.
+
+    Parameters
+    ----------
+    baseline : Baseline
+    dataset : Dataset
+        Its training data (the demonstrations, not augmented).
+    cases : dict
+        :func:`protocol_cases` of the tasks, the same as CVAEDMP's.
+    dmp : DMPConfig
+        The frame of the spread ratio (CVAEDMP's).
+
+    Returns
+    -------
+    train_s : float
+        Seconds of ``baseline.fit``.
+    report : dict
+        Per task, the metrics of :data:`METRICS`.
+    """
+    begin = time.perf_counter()
+    baseline.fit(dataset)
+    train_s = time.perf_counter() - begin
+    report = {}
+    for task, case in cases.items():
+        untuned = baseline.generate(task, case.start, case.goals)
+        via = protocol_via_points(untuned.positions)
+        begin = time.perf_counter()
+        tuned = baseline.finetune(untuned, via)
+        elapsed = time.perf_counter() - begin
+        report[task] = _metrics(untuned.positions, tuned, case.goals, via, elapsed)
+        report[task]["spread_ratio"] = _spread_ratio(
+            lambda start, goal, task=task: baseline.generate(task, start, goal, True).positions,
+            dataset.of_task(task),
+            dmp,
+            10,
+        )
+    return train_s, report
 
 
 def evaluate(
@@ -75,65 +269,80 @@ def evaluate(
     seed: int = 0,
     sample: bool = True,
     progress: bool = False,
-) -> dict[str, dict[str, float]]:
+    baselines: Sequence[Baseline] = (),
+) -> dict[str, Any]:
     """Run the protocol for every task; train the model first if it is not trained.
 
     Parameters
     ----------
     model : CVAEDMP
     dataset_or_tasks : Dataset or sequence of str
-        A data set (needed for training and for the spread ratio) or task names.
+        A data set (needed for training, for the spread ratio, for the starts and goals of
+        non-digit tasks and for baselines) or task names.
     n_goals : int
         Random goals per task.
     seed : int
-        Seed of the goals.
+        Seed of the goals (see :func:`protocol_cases`).
     sample : bool
         Sample the latents of the untuned trajectories (else the mean latent).
     progress : bool
         Show training progress.
+    baselines : sequence of Baseline
+        Unfitted baselines (:func:`~cvae_dmp.evaluation.baselines.make_baselines`), fitted
+        on the data set and run on the same goals.
 
     Returns
     -------
     dict
         Per task name, the metrics of :data:`METRICS` (``finetune_s``: wall time of the
-        batched fine-tune per trajectory; ``spread_ratio``: NaN without a data set), and
-        ``"train": {"train_s": ...}`` when the model was trained here.
+        batched fine-tune per trajectory; ``spread_ratio``: NaN without a data set);
+        ``"train": {"train_s": ...}`` when the model was trained here; with baselines,
+        ``"baselines": {name: {task: metrics}}`` and ``"baseline_train_s": {name: s}``.
+
+    Raises
+    ------
+    ValueError
+        Without a data set where one is needed, or for ``n_goals < 1``.
     """
-    report: dict[str, dict[str, float]] = {}
+    report: dict[str, Any] = {}
     dataset = dataset_or_tasks if isinstance(dataset_or_tasks, Dataset) else None
+    if dataset is None and baselines:
+        raise ValueError("evaluate: baselines need a Dataset to be fitted on")
+    tasks = dataset.task_names if dataset is not None else tuple(dataset_or_tasks)
+    cases = protocol_cases(tasks, dataset, n_goals, seed)
     if model.network is None:
         if dataset is None:
             raise ValueError("evaluate: an untrained model needs a Dataset to train on")
         begin = time.perf_counter()
         model.fit(dataset, progress=progress)
         report["train"] = {"train_s": time.perf_counter() - begin}
-    tasks = dataset.task_names if dataset is not None else tuple(dataset_or_tasks)
-    rng = np.random.default_rng(seed)
-    start = np.array([0.0, 1.0])
-    for task in tasks:
-        goals = np.array([1.0, 0.0]) + 0.3 * rng.standard_normal((n_goals, 2))
-        untuned = model.generate(task, start, goals, sample=sample)
-        y = untuned.positions
-        via = y[:, y.shape[1] // 2][:, None] + np.array([-0.2, 0.0])
+    for task, case in cases.items():
+        untuned = model.generate(task, case.start, case.goals, sample=sample)
+        via = protocol_via_points(untuned.positions)
         begin = time.perf_counter()
         tuned = model.finetune(untuned, via_points=via)
         elapsed = time.perf_counter() - begin
-        y_tuned = tuned.trajectories.positions
-        shape = np.linalg.norm(y_tuned - y, axis=2)
-        report[task] = {
-            "end_error": float(np.linalg.norm(y[:, -1] - goals, axis=1).mean()),
-            "end_error_tuned": float(np.linalg.norm(y_tuned[:, -1] - goals, axis=1).mean()),
-            "via_error": float(via_point_distance(y_tuned, via).mean()),
-            "shape_error": float(shape.mean()),
-            "shape_mse": float(np.square(shape).mean()),
-            "finetune_s": elapsed / n_goals,
-            "spread_ratio": spread_ratio(model, dataset, task) if dataset else float("nan"),
-        }
+        report[task] = _metrics(
+            untuned.positions, tuned.trajectories.positions, case.goals, via, elapsed
+        )
+        report[task]["spread_ratio"] = (
+            spread_ratio(model, dataset, task) if dataset else float("nan")
+        )
+    if baselines:
+        results = {b.name: evaluate_baseline(b, dataset, cases, model.dmp) for b in baselines}
+        report["baselines"] = {name: table for name, (_, table) in results.items()}
+        report["baseline_train_s"] = {name: seconds for name, (seconds, _) in results.items()}
     return report
 
 
-def write_report(report: dict[str, dict[str, Any]], path: str | os.PathLike) -> tuple[Path, Path]:
+def _row(task: str, method: str, values: dict[str, float]) -> str:
+    return f"| {task} | {method} | " + " | ".join(f"{values[m]:.3g}" for m in METRICS) + " |"
+
+
+def write_report(report: dict[str, Any], path: str | os.PathLike) -> tuple[Path, Path]:
     """Write a report of :func:`evaluate` as ``<path>.json`` and ``<path>.md``.
+
+    The Markdown is :func:`markdown`'s.
 
     Parameters
     ----------
@@ -147,13 +356,48 @@ def write_report(report: dict[str, dict[str, Any]], path: str | os.PathLike) -> 
         The JSON and Markdown files.
     """
     base = Path(path)
+    base.parent.mkdir(parents=True, exist_ok=True)
     json_path, md_path = base.with_suffix(".json"), base.with_suffix(".md")
     json_path.write_text(json.dumps(report, indent=2) + "\n")
-    rows = ["| task | " + " | ".join(METRICS) + " |", "|---" * (len(METRICS) + 1) + "|"]
-    for task, values in report.items():
-        if task != "train":
-            rows.append(f"| {task} | " + " | ".join(f"{values[m]:.3g}" for m in METRICS) + " |")
-    if "train" in report:
-        rows.append(f"\nTraining: {report['train']['train_s']:.2f} s")
-    md_path.write_text("\n".join(rows) + "\n")
+    md_path.write_text(markdown(report))
     return json_path, md_path
+
+
+def markdown(report: dict[str, Any]) -> str:
+    """A report of :func:`evaluate` as a Markdown table and training times.
+
+    The table has a row per task and method (CVAEDMP as ``cvae_dmp``, then the baselines).
+
+    Parameters
+    ----------
+    report : dict
+
+    Returns
+    -------
+    str
+    """
+    baselines = report.get("baselines", {})
+    rows = ["| task | method | " + " | ".join(METRICS) + " |", "|---" * (len(METRICS) + 2) + "|"]
+    for task in task_names(report):
+        rows.append(_row(task, "cvae_dmp", report[task]))
+        rows += [_row(task, name, table[task]) for name, table in baselines.items()]
+    rows.append("")
+    if "train" in report:
+        rows.append(f"Training: {report['train']['train_s']:.2f} s (cvae_dmp)")
+    times = report.get("baseline_train_s", {})
+    rows += [f"Training: {seconds:.2f} s ({name})" for name, seconds in times.items()]
+    return "\n".join(rows) + "\n"
+
+
+def task_names(report: dict[str, Any]) -> list[str]:
+    """The task keys of a report of :func:`evaluate`, in order.
+
+    Parameters
+    ----------
+    report : dict
+
+    Returns
+    -------
+    list of str
+    """
+    return [key for key in report if key not in _REPORT_KEYS]

@@ -141,8 +141,8 @@ class CVAEDMP:
         )
         y = torch.from_numpy(np.concatenate((dataset.trajectories, samples)))
         labels = torch.from_numpy(np.concatenate((dataset.labels, dataset.labels[source])))
-        canonical = to_canonical(y, y[:, 0], y[:, -1], dmp).numpy()
-        force = torch.from_numpy(inverse_dynamics(canonical, dmp))
+        canonical = to_canonical(y, y[:, 0], y[:, -1], dmp)
+        force = self._targets(canonical, dmp)
         self.dmp, self.task_names = dmp, dataset.task_names
         self.force_mean = force.mean(0).float()
         spread = force.std(0)
@@ -167,6 +167,22 @@ class CVAEDMP:
             else torch.ones(len(self.task_names), dmp.n_dims, dtype=torch.float64)
         )
         return self
+
+    def _targets(self, canonical: torch.Tensor, dmp: DMPConfig) -> torch.Tensor:
+        """What the network learns of canonical trajectories: here their forces.
+
+        Parameters
+        ----------
+        canonical : torch.Tensor, shape (B, L, d), float64
+            Trajectories in their canonical frames (start 0).
+        dmp : DMPConfig
+
+        Returns
+        -------
+        torch.Tensor, shape (B, L, d), float64
+            The canonical forces (inverse dynamics); :meth:`trajectory` maps them back.
+        """
+        return torch.from_numpy(inverse_dynamics(canonical.numpy(), dmp))
 
     def _dmp_for(self, dataset: Dataset) -> DMPConfig:
         if self.dmp is None:

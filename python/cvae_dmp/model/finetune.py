@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -13,7 +14,7 @@ from cvae_dmp.dynamics import DMPConfig, via_point_distance
 if TYPE_CHECKING:
     from cvae_dmp.model.cvae_dmp import CVAEDMP
 
-__all__ = ["ViaPoints", "finetune_decoder"]
+__all__ = ["ViaPoints", "finetune_decoder", "finetune_loss", "minimise"]
 
 
 @dataclass(frozen=True)
@@ -100,6 +101,67 @@ def _norm(v: torch.Tensor) -> torch.Tensor:
     return torch.sqrt(v.square().sum(-1) + 1e-24)
 
 
+def finetune_loss(
+    y: torch.Tensor,
+    initial: torch.Tensor,
+    goal: torch.Tensor,
+    via: ViaPoints,
+    weights: Sequence[float],
+) -> torch.Tensor:
+    """The fine-tune objective ``p1 shape + p2 end + p3 via`` of each trajectory.
+
+    Parameters
+    ----------
+    y : torch.Tensor, shape (n, L, d)
+        Current trajectories.
+    initial : torch.Tensor, shape (n, L, d)
+        The untuned trajectories (the shape reference).
+    goal : torch.Tensor, shape (n, d)
+    via : ViaPoints
+    weights : sequence of float
+        ``(p1, p2, p3)``.
+
+    Returns
+    -------
+    torch.Tensor, shape (n,)
+        The mean distance to ``initial`` times ``p1``, plus the end's distance to the goal
+        times ``p2``, plus the summed via-point distances times ``p3``.
+    """
+    p_shape, p_end, p_via = weights
+    return (
+        p_shape * _norm(y - initial).mean(1)
+        + p_end * _norm(y[:, -1] - goal)
+        + p_via * via.distance(y).sum(1)
+    )
+
+
+def minimise(
+    parameters: Sequence[torch.Tensor],
+    objective: Callable[[], torch.Tensor],
+    steps: int,
+    lr: float,
+) -> None:
+    """Adam on the sum of a batched objective, learning rate decaying by cosine to 1%.
+
+    Parameters
+    ----------
+    parameters : sequence of torch.Tensor
+        Leaf tensors with ``requires_grad``, changed in place.
+    objective : callable
+        Returns the per-trajectory losses, shape (n,).
+    steps : int
+    lr : float
+    """
+    optimizer = torch.optim.Adam(parameters, lr=lr, fused=True)
+    schedule = torch.optim.lr_scheduler.CosineAnnealingLR(optimizer, steps, eta_min=0.01 * lr)
+    for _ in range(steps):
+        loss = objective()
+        optimizer.zero_grad()
+        loss.sum().backward()
+        optimizer.step()
+        schedule.step()
+
+
 def finetune_decoder(
     model: CVAEDMP,
     z: torch.Tensor,
@@ -130,7 +192,6 @@ def finetune_decoder(
         Their final losses.
     """
     cfg = model.config
-    p_shape, p_end, p_via = cfg.finetune_weights
     decoder = model.network.decoder
     frozen = cfg.finetune_frozen
     frame = model.frame(start, goal)
@@ -151,25 +212,14 @@ def finetune_decoder(
             h = torch.relu(h) if i < len(layers) - 1 else h
         force = model.denormalise(h.reshape(-1, *decoder.shape))
         y = model.trajectory(force, tasks, start, frame)
-        loss = (
-            p_shape * _norm(y - initial).mean(1)
-            + p_end * _norm(y[:, -1] - goal)
-            + p_via * via.distance(y).sum(1)
-        )
-        return y, loss
+        return y, finetune_loss(y, initial, goal, via, cfg.finetune_weights)
 
-    optimizer = torch.optim.Adam(
-        [p for pair in layers for p in pair], lr=cfg.finetune_lr, fused=True
+    minimise(
+        [p for pair in layers for p in pair],
+        lambda: forward()[1],
+        cfg.finetune_steps,
+        cfg.finetune_lr,
     )
-    schedule = torch.optim.lr_scheduler.CosineAnnealingLR(
-        optimizer, cfg.finetune_steps, eta_min=0.01 * cfg.finetune_lr
-    )
-    for _ in range(cfg.finetune_steps):
-        _, loss = forward()
-        optimizer.zero_grad()
-        loss.sum().backward()
-        optimizer.step()
-        schedule.step()
     with torch.no_grad():
         y, loss = forward()
     return y, loss
