@@ -165,3 +165,39 @@ def test_cli_writes_json_and_frames(model, tmp_path):
     assert set(written) >= {"success_rate", "mean_steps", "final_error", "episodes"}
     assert written["episodes"][0]["seed"] == 3
     assert (frames / "summary.png").is_file() and any(frames.glob("frame_*.png"))
+
+
+def test_push_reapproaches_around_the_cube_at_push_height(model):
+    env = gymnasium.make("cvae_dmp/Push-v0")
+    scene = scene_of(env.reset(seed=0)[0], env)
+    env.close()
+    planner = Planner(model)
+    (plan,) = planner.plan("push", [scene])
+    controller = planner.controller(plan, scene)
+    s = planner.settings
+    obj, goal = np.array([0.0, 0.0, 0.02]), np.array([0.15, 0.0, 0.02])
+    controller.phase = "push"
+    beside = np.array([0.0, 0.05, s.push_height])  # off the push line: re-approach
+    target, _ = controller(beside, obj, goal)
+    assert controller.phase == "around" and controller.realignments == 1
+    np.testing.assert_allclose(target, [0.0, s.around_radius, s.push_height], atol=1e-12)
+    target, _ = controller(np.array([0.0, s.around_radius, s.push_height]), obj, goal)
+    assert np.linalg.norm(target[:2]) == pytest.approx(s.around_radius)
+    assert target[0] < 0.0 and target[2] == s.push_height
+    _, behind, _ = push_points(obj, goal, s)
+    target, _ = controller(np.append(behind, s.push_height), obj, goal)
+    np.testing.assert_allclose(target[:2], behind)
+    assert controller.phase == "push"
+
+
+def test_push_height_rises_near_the_end_of_the_reach(model):
+    env = gymnasium.make("cvae_dmp/Push-v0")
+    scene = scene_of(env.reset(seed=0)[0], env)
+    env.close()
+    planner = Planner(model)
+    (plan,) = planner.plan("push", [scene])
+    controller = planner.controller(plan, scene)
+    s = planner.settings
+    assert controller._push_height(np.zeros(2)) == s.push_height
+    corner = controller._push_height(np.array([0.2, 0.2]))
+    assert corner == pytest.approx(s.push_height + s.edge_raise)

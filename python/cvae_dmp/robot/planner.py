@@ -139,6 +139,14 @@ class Settings:
     push_times : tuple of float
         Times (fractions of the run) at which the push stroke passes the point behind the
         cube and the middle of the push line; the stroke's end is the end of the push.
+    around_radius, around_step, around_done : float
+        Re-approach at push height: the distance from the cube centre kept while moving
+        around it, the largest turn (radians) per tick, and the angle from the start point
+        behind the cube within which the pusher moves in to it.
+    base, edge_reach, edge_raise, edge_width : float
+        Near the end of the arm's reach the damped IK lets the hand dip: the push height
+        rises by up to ``edge_raise`` where the target lies farther than ``edge_reach``
+        from the robot base ``base`` in the plane (fully ``edge_width`` beyond it).
     """
 
     dmp_steps: int = 4
@@ -156,6 +164,13 @@ class Settings:
     descent_rate: float = 0.02
     workspace: float = 0.2
     push_times: tuple[float, float] = (0.6, 0.8)
+    around_radius: float = 0.065
+    around_step: float = 1.0
+    around_done: float = 0.15
+    base: tuple[float, float] = (-0.6, 0.0)
+    edge_reach: float = 0.74
+    edge_raise: float = 0.012
+    edge_width: float = 0.03
 
 
 @dataclass(frozen=True)
@@ -423,6 +438,12 @@ class Controller:
             np.zeros_like(self.tracker.force), self.frame.to_model(ee), k=length
         )
 
+    def _push_height(self, xy: np.ndarray) -> float:
+        """The push height at the plane target ``xy``, raised near the end of the reach."""
+        s = self.settings
+        distance = float(np.linalg.norm(np.asarray(xy)[:2] - np.asarray(s.base)))
+        return s.push_height + s.edge_raise * _blend((distance - s.edge_reach) / s.edge_width)
+
     def _set(self, phase: str) -> None:
         self.phase, self._ticks = phase, 0
 
@@ -457,9 +478,12 @@ class Controller:
             self.tracker.y = self.frame.to_model(behind)
             if np.linalg.norm(ee[:2] - behind) > 0.02:
                 return np.append(behind, s.approach_height), False
-            if ee[2] < s.push_height + 0.008:
+            height = self._push_height(behind)
+            if ee[2] < height + 0.008:
                 self._set("push")
-            return np.append(behind, max(s.push_height, ee[2] - s.descent_rate)), False
+            return np.append(behind, max(height, ee[2] - s.descent_rate)), False
+        if self.phase == "around":
+            return self._around(ee, obj, direction, behind)
         if self.phase == "lift":
             if ee[2] > s.approach_height - 0.01:
                 self._restart(ee)
@@ -472,12 +496,42 @@ class Controller:
         lateral, along = float(offset @ normal), float(offset @ direction)
         if abs(lateral) > s.realign or along > -s.pusher_offset + 0.01:
             self.realignments += 1
-            self._set("lift")
-            return np.append(ee[:2], s.approach_height), False
+            self._set("around")
+            return self._around(ee, obj, direction, behind)
         self.tracker.onto_line(self.frame.to_model(obj), direction)
         xy = self._follow(ee, ee_goal, lag=s.push_lag, steps=s.push_steps)
         xy = xy - s.lateral_gain * lateral * normal
-        return np.append(xy, s.push_height), False
+        return np.append(xy, self._push_height(xy)), False
+
+    def _around(
+        self, ee: np.ndarray, obj: np.ndarray, direction: np.ndarray, behind: np.ndarray
+    ) -> tuple[np.ndarray, bool]:
+        """Back to the start point behind the cube around it at push height.
+
+        The target first moves out to ``around_radius`` from the cube centre, then along
+        that circle (at most ``around_step`` radians a tick) to the side opposite the goal,
+        then in to the start point; the push restarts there. Where the circle leaves the
+        workspace the pusher lifts over the cube instead.
+        """
+        s = self.settings
+        offset = ee[:2] - obj[:2]
+        radius = float(np.linalg.norm(offset))
+        angle = float(np.arctan2(offset[1], offset[0]))
+        wanted = float(np.arctan2(-direction[1], -direction[0]))
+        turn = (wanted - angle + np.pi) % (2 * np.pi) - np.pi
+        if abs(turn) < s.around_done and radius > s.pusher_offset + 0.5 * s.standoff:
+            if np.linalg.norm(ee[:2] - behind) < 0.01:
+                self._restart(np.append(behind, ee[2]))
+                self._set("push")
+            return np.append(behind, self._push_height(behind)), False
+        if radius < s.around_radius - 0.01:
+            turn = 0.0
+        step = float(np.clip(turn, -s.around_step, s.around_step))
+        target = obj[:2] + s.around_radius * np.array([np.cos(angle + step), np.sin(angle + step)])
+        if np.any(np.abs(target) > s.workspace + 0.005):
+            self._set("lift")
+            return np.append(ee[:2], s.approach_height), False
+        return np.append(target, self._push_height(target)), False
 
     # -------------------------------------------------------------- pick and place
 

@@ -38,7 +38,8 @@ class EnvSpec:
         The planner's task.
     settings : dict
         Changes to the planner's :class:`Settings` (panda-gym allows 50 ticks an episode,
-        so its motions run faster).
+        so its motions run faster; the push height raised near the end of the reach,
+        made for our env's IK, lost episodes there and is off).
     """
 
     gym_id: str
@@ -50,7 +51,9 @@ ENVS: dict[str, EnvSpec] = {
     **{name: EnvSpec(gym_id, name) for name, (gym_id, _, _) in ENV_IDS.items()},
     "panda-reach": EnvSpec(PANDA_IDS["panda-reach"], "reach", {"dmp_steps": 5}),
     "panda-push": EnvSpec(
-        PANDA_IDS["panda-push"], "push", {"dmp_steps": 8, "push_steps": 3, "push_lag": 0.015}
+        PANDA_IDS["panda-push"],
+        "push",
+        {"dmp_steps": 8, "push_steps": 3, "push_lag": 0.015, "edge_raise": 0.0},
     ),
 }
 
