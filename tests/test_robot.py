@@ -167,14 +167,18 @@ def test_cli_writes_json_and_frames(model, tmp_path):
     assert (frames / "summary.png").is_file() and any(frames.glob("frame_*.png"))
 
 
-def test_push_reapproaches_around_the_cube_at_push_height(model):
+def push_controller(model):
+    """A push controller planned for seed 0 of ``cvae_dmp/Push-v0``, and its settings."""
     env = gymnasium.make("cvae_dmp/Push-v0")
     scene = scene_of(env.reset(seed=0)[0], env)
     env.close()
     planner = Planner(model)
     (plan,) = planner.plan("push", [scene])
-    controller = planner.controller(plan, scene)
-    s = planner.settings
+    return planner.controller(plan, scene), planner.settings
+
+
+def test_push_reapproaches_around_the_cube_at_push_height(model):
+    controller, s = push_controller(model)
     obj, goal = np.array([0.0, 0.0, 0.02]), np.array([0.15, 0.0, 0.02])
     controller.phase = "push"
     beside = np.array([0.0, 0.05, s.push_height])  # off the push line: re-approach
@@ -191,13 +195,7 @@ def test_push_reapproaches_around_the_cube_at_push_height(model):
 
 
 def test_push_height_rises_near_the_end_of_the_reach(model):
-    env = gymnasium.make("cvae_dmp/Push-v0")
-    scene = scene_of(env.reset(seed=0)[0], env)
-    env.close()
-    planner = Planner(model)
-    (plan,) = planner.plan("push", [scene])
-    controller = planner.controller(plan, scene)
-    s = planner.settings
+    controller, s = push_controller(model)
     assert controller._push_height(np.zeros(2)) == s.push_height
     corner = controller._push_height(np.array([0.2, 0.2]))
     assert corner == pytest.approx(s.push_height + s.edge_raise)

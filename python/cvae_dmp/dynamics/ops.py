@@ -203,15 +203,16 @@ def via_point_distance(y: Array, points: Array) -> Array:
     distance : array, shape (B, M) or (M,)
         Point-to-segment distances (not point-to-sample).
     """
-    y_spec = Spec("y", (None, None))
-    call = prepare(y_spec, y, {})
-    length, dims = call.arrays["y"].shape[1:]
-    if length < 2:
-        raise ValueError(f"y: needs at least 2 samples, got shape {tuple(call.arrays['y'].shape)}")
-    call = prepare(y_spec, y, {Spec("points", (None, dims)): points})
+    call = prepare(Spec("y", (None, None)), y, {Spec("points", (None, None)): points})
     trajectories, point_sets = call.arrays["y"], call.arrays["points"]
+    length, dims = trajectories.shape[1:]
+    if length < 2:
+        raise ValueError(f"y: needs at least 2 samples, got shape {tuple(trajectories.shape)}")
     if point_sets is None or point_sets.shape[1] == 0:
         raise ValueError("points: expected at least one point")
+    if point_sets.shape[2] != dims:
+        shape = tuple(point_sets.shape)
+        raise ValueError(f"points: expected trailing shape (*, {dims}), got shape {shape}")
     if call.use_torch:
         return call.finish(ViaPointDistance.apply(trajectories, point_sets))
     return call.finish(_core.via_point_distance(to_numpy(trajectories), to_numpy(point_sets)))
