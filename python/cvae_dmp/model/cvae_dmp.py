@@ -426,6 +426,7 @@ class CVAEDMP:
         via_points: Sequence[Sequence[float]] | np.ndarray = (),
         via_times: Sequence[float] | np.ndarray | None = None,
         sample: bool = False,
+        steps: int | None = None,
     ) -> FinetuneResult:
         """Bend trajectories through via-points by tuning the decoder's last layers.
 
@@ -450,6 +451,8 @@ class CVAEDMP:
             distance is to the whole polyline.
         sample : bool
             With a task or None: sample the latent of the untuned trajectory (else ``z = 0``).
+        steps : int, optional
+            Adam steps (``config.finetune_steps`` by default).
 
         Returns
         -------
@@ -460,10 +463,14 @@ class CVAEDMP:
         UnknownTaskError
             For an unknown task.
         ValueError
-            For inputs of the wrong shape or not finite, via times outside the run, or a
-            via-point farther than ``config.max_via_distance`` from the untuned trajectory.
+            For inputs of the wrong shape or not finite, via times outside the run, a
+            via-point farther than ``config.max_via_distance`` from the untuned trajectory,
+            or ``steps`` < 1.
         """
         self._require_fitted()
+        steps = self.config.finetune_steps if steps is None else steps
+        if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 1:
+            raise ValueError(f"steps: expected an integer >= 1, got {steps!r}")
         if isinstance(source, Trajectories):
             initial = source
             start = source.start if start is None else start
@@ -501,6 +508,7 @@ class CVAEDMP:
             g,
             torch.from_numpy(initial.positions),
             via,
+            int(steps),
         )
         result = FinetuneResult(
             Trajectories(positions.numpy(), initial.latents, initial.tasks, y0.numpy(), g.numpy()),

@@ -170,6 +170,7 @@ def finetune_decoder(
     goal: torch.Tensor,
     initial: torch.Tensor,
     via: ViaPoints,
+    steps: int,
 ) -> tuple[torch.Tensor, torch.Tensor]:
     """Tune per-trajectory copies of the decoder's last layers, all in one optimisation.
 
@@ -183,6 +184,8 @@ def finetune_decoder(
     initial : torch.Tensor, shape (n, L, d), float64
         The untuned trajectories (the shape reference).
     via : ViaPoints
+    steps : int
+        Adam steps.
 
     Returns
     -------
@@ -217,7 +220,7 @@ def finetune_decoder(
     minimise(
         [p for pair in layers for p in pair],
         lambda: forward()[1],
-        cfg.finetune_steps,
+        steps,
         cfg.finetune_lr,
     )
     with torch.no_grad():

@@ -47,7 +47,13 @@ def run(args: argparse.Namespace) -> dict:
     model = CVAEDMP.load(args.model) if args.model else None
     shapes = {"push": args.shape} if args.shape else None
     result = run_episodes(
-        args.env, args.episodes, seed=args.seed, model=model, render_dir=args.render, shapes=shapes
+        args.env,
+        args.episodes,
+        seed=args.seed,
+        model=model,
+        render_dir=args.render,
+        shapes=shapes,
+        progress=True,
     )
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)

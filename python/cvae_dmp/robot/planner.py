@@ -117,6 +117,11 @@ class Settings:
         half the closed fingers' thickness).
     standoff : float
         Extra distance behind the cube of the point where the push starts.
+    min_standoff : float
+        The smallest standoff, used where the start point would lie beyond the reach.
+    clearance : float
+        The fingers go down only this far or farther from the contact distance, so that
+        they do not land on the cube.
     lateral_gain : float
         Gain of the correction that brings the pusher back onto the line through the cube
         centre to the goal (the DMP state itself is projected onto that line while pushing:
@@ -133,12 +138,16 @@ class Settings:
         the cube in contact).
     descent_rate : float
         Largest drop of the height target per tick when lowering onto the table.
-    workspace : float
-        Targets are clipped to ``[-workspace, workspace]^2`` in the plane (the arm reaches
-        little farther with the hand pointing down).
+    workspace, reach : float
+        Targets are clipped to ``[-workspace, workspace]^2`` in the plane and to within
+        ``reach`` of the robot base ``base`` (with the hand pointing down at push height the
+        arm holds its target to 1 mm up to about 0.8 m from the base).
     push_times : tuple of float
         Times (fractions of the run) at which the push stroke passes the point behind the
         cube and the middle of the push line; the stroke's end is the end of the push.
+    finetune_steps : int
+        Adam steps of the push stroke's fine-tune (via-points far from the untuned stroke,
+        as where the push ends near the arm's start, need more than the model's default).
     around_radius, around_step, around_done : float
         Re-approach at push height: the distance from the cube centre kept while moving
         around it, the largest turn (radians) per tick, and the angle from the start point
@@ -155,14 +164,18 @@ class Settings:
     push_height: float = CUBE_HALF + 0.005
     pusher_offset: float = CUBE_HALF + 0.015
     standoff: float = 0.02
-    lateral_gain: float = 1.0
+    lateral_gain: float = 0.5
     realign: float = 0.025
     grasp_height: float = CUBE_HALF
     carry_height: float = 0.1
     push_steps: int = 2
     push_lag: float = 0.01
     descent_rate: float = 0.02
-    workspace: float = 0.2
+    workspace: float = 0.3
+    reach: float = 0.79
+    min_standoff: float = 0.01
+    clearance: float = 0.005
+    finetune_steps: int = 400
     push_times: tuple[float, float] = (0.6, 0.8)
     around_radius: float = 0.065
     around_step: float = 1.0
@@ -304,7 +317,14 @@ class Planner:
             points = self.frame.to_model(via)
             dmp = self.model.dmp
             times = np.asarray(self.settings.push_times) * dmp.run_time
-            tuned = self.model.finetune(None if shape == "auto" else shape, y0, g, points, times)
+            tuned = self.model.finetune(
+                None if shape == "auto" else shape,
+                y0,
+                g,
+                points,
+                times,
+                steps=self.settings.finetune_steps,
+            )
             result = tuned.trajectories
             via_index = np.full(len(y0), round(times[0] / dmp.dt))
         force = inverse_dynamics(result.positions, self.model.dmp)
@@ -341,10 +361,20 @@ class _Tracker:
         self.y = point + ((self.y - point) @ direction) * direction
         self.z = (self.z @ direction) * direction
 
+    def not_behind(self, point: np.ndarray, direction: np.ndarray) -> None:
+        """Move the state forward along ``direction`` to ``point`` where it lies behind it."""
+        ahead = float((self.y - point) @ direction)
+        if ahead < 0.0:
+            self.y = self.y - ahead * direction
+            self.z = max(float(self.z @ direction), 0.0) * direction
+
     @property
     def progress(self) -> float:
         """Phase progress ``k / (L - 1)`` clipped to 1."""
         return min(1.0, self.k / (self.force.shape[0] - 1))
+
+
+_TURNS = np.pi / 36 * np.array([0, *(sign * k for k in range(1, 37) for sign in (1, -1))])
 
 
 def _blend(progress: float) -> float:
@@ -400,8 +430,7 @@ class Controller:
         target, open_fingers = step_fn[self.plan.kind](
             np.asarray(ee), np.asarray(obj), np.asarray(goal)
         )
-        reach = self.settings.workspace
-        target[:2] = np.clip(target[:2], -reach, reach)
+        target[:2] = self._into_workspace(target[:2])
         return target, open_fingers
 
     # ------------------------------------------------------------------ helpers
@@ -417,8 +446,8 @@ class Controller:
         """Advance the DMP towards ``goal_xy`` (metres); its new xy target.
 
         Up to ``steps`` (``settings.dmp_steps``) samples, not past ``stop``, one at a time, while
-        the DMP position stays within ``lag`` (``settings.lag`` by default) of the arm: the
-        phase stops when the arm falls behind.
+        the DMP position (clipped to the workspace) stays within ``lag`` (``settings.lag`` by
+        default) of the arm: the phase stops when the arm falls behind.
         """
         self.goal = self.frame.to_model(goal_xy)
         lag = self.settings.lag if lag is None else lag
@@ -426,10 +455,69 @@ class Controller:
         if stop is not None:
             limit = min(limit, stop - self.tracker.k)
         for _ in range(max(limit, 0)):
-            if np.linalg.norm(ee[:2] - self.frame.to_world(self.tracker.y)) > lag:
+            if np.linalg.norm(ee[:2] - self._tracked()) > lag:
                 break
             self.tracker.advance(self.planner, self.goal, 1)
-        return self.frame.to_world(self.tracker.y)
+        return self._tracked()
+
+    def _tracked(self) -> np.ndarray:
+        """The DMP position in the plane, clipped to the workspace, shape (2,)."""
+        return self._into_workspace(self.frame.to_world(self.tracker.y))
+
+    def _into_workspace(self, xy: np.ndarray) -> np.ndarray:
+        """The plane point ``xy`` clipped to the box and the reach of the arm, shape (2,)."""
+        s = self.settings
+        xy = np.clip(xy, -s.workspace, s.workspace)
+        base = np.asarray(s.base)
+        distance = float(np.linalg.norm(xy - base))
+        return base + (xy - base) * min(1.0, s.reach / distance) if distance > 0 else xy
+
+    def _reachable_push(
+        self, obj: np.ndarray, direction: np.ndarray, behind: np.ndarray
+    ) -> tuple[np.ndarray, np.ndarray]:
+        """The push direction and start point, changed as little as needed to be reachable.
+
+        Near the end of the arm's reach the point behind the cube may lie outside the
+        workspace. The start point then moves closer to the cube (down to ``min_standoff``)
+        and, where that is not enough, around it (in steps of 5 degrees) to the nearest
+        reachable point; the push goes through the cube centre from there, and the direction
+        turns back towards the goal as the cube moves.
+
+        Parameters
+        ----------
+        obj, direction, behind : ndarray, shape (2,)
+            Cube centre, unit direction to the goal and the start point of ``push_points``.
+
+        Returns
+        -------
+        direction, behind : ndarray, shape (2,)
+        """
+        if np.linalg.norm(self._into_workspace(behind) - behind) < 1e-9:
+            return direction, behind
+        s = self.settings
+        angle = float(np.arctan2(-direction[1], -direction[0]))
+        radii = np.linspace(s.pusher_offset + s.standoff, s.pusher_offset + s.min_standoff, 4)
+        for turn in _TURNS:
+            for radius in radii:
+                point = obj + radius * np.array([np.cos(angle + turn), np.sin(angle + turn)])
+                if np.linalg.norm(self._into_workspace(point) - point) < 1e-9:
+                    return (obj - point) / radius, point
+        return direction, self._into_workspace(behind)
+
+    def _behind_clear(self, ee: np.ndarray, obj: np.ndarray, direction: np.ndarray) -> bool:
+        """Whether the fingers may go down: behind the cube, on its line, clear of it.
+
+        Within 1 cm of the line through the cube centre along ``direction``, between
+        ``clearance`` and ``standoff + 2 cm`` back from the contact distance. Near the end of
+        the reach the arm creeps to its target, so this accepts a pusher short of the start
+        point instead of waiting for it.
+        """
+        s = self.settings
+        offset = ee[:2] - obj[:2]
+        along = float(offset @ direction)
+        lateral = float(offset @ np.array([-direction[1], direction[0]]))
+        far = s.pusher_offset + s.standoff + 0.02
+        return abs(lateral) < 0.01 and -far < along < -(s.pusher_offset + s.clearance)
 
     def _restart(self, ee: np.ndarray) -> None:
         """A zero-force DMP from the end effector at rest (the attractor alone)."""
@@ -459,6 +547,7 @@ class Controller:
     def _push(self, ee: np.ndarray, obj: np.ndarray, goal: np.ndarray) -> tuple[np.ndarray, bool]:
         s = self.settings
         direction, behind, ee_goal = push_points(obj, goal, s)
+        direction, behind = self._reachable_push(obj[:2], direction, behind)
         self._ticks += 1
         if self.phase == "approach":
             if self.realignments:
@@ -469,14 +558,16 @@ class Controller:
                 there = self.tracker.k >= self.stop
             lift = _blend(self.tracker.k / max(self.stop, 1))
             height = self.start_height + (s.approach_height - self.start_height) * lift
-            near = np.linalg.norm(ee[:2] - xy) < 0.01 and ee[2] < s.approach_height + 0.02
+            near = np.linalg.norm(ee[:2] - xy) < 0.02 and ee[2] < s.approach_height + 0.02
             if there and near:
                 self._set("descend")
             return np.append(xy, height), False
         if self.phase == "descend":
             # the DMP resumes the push from the start point behind the cube where it is now
             self.tracker.y = self.frame.to_model(behind)
-            if np.linalg.norm(ee[:2] - behind) > 0.02:
+            # from rest: the push starts slowly instead of striking the cube
+            self.tracker.z = np.zeros(2)
+            if not self._behind_clear(ee, obj, direction):
                 return np.append(behind, s.approach_height), False
             height = self._push_height(behind)
             if ee[2] < height + 0.008:
@@ -499,6 +590,8 @@ class Controller:
             self._set("around")
             return self._around(ee, obj, direction, behind)
         self.tracker.onto_line(self.frame.to_model(obj), direction)
+        # a DMP that fell behind the pusher (the line turned) would pull it off the cube
+        self.tracker.not_behind(self.frame.to_model(ee), direction)
         xy = self._follow(ee, ee_goal, lag=s.push_lag, steps=s.push_steps)
         xy = xy - s.lateral_gain * lateral * normal
         return np.append(xy, self._push_height(xy)), False
@@ -528,7 +621,7 @@ class Controller:
             turn = 0.0
         step = float(np.clip(turn, -s.around_step, s.around_step))
         target = obj[:2] + s.around_radius * np.array([np.cos(angle + step), np.sin(angle + step)])
-        if np.any(np.abs(target) > s.workspace + 0.005):
+        if np.linalg.norm(self._into_workspace(target) - target) > 0.005:
             self._set("lift")
             return np.append(ee[:2], s.approach_height), False
         return np.append(target, self._push_height(target)), False

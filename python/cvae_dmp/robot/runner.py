@@ -2,7 +2,9 @@
 
 Episode ``i`` of a run with seed ``S`` resets its environment with seed ``S + i``. All
 episodes are first reset to read their scenes, planned in one batched model call, then
-reset again (the same seed gives the same scene) and executed in closed loop.
+executed in closed loop, each in a fresh environment reset with its seed: PyBullet keeps
+contact and solver state across resets, so an episode then runs the same alone as within
+a run.
 """
 
 from __future__ import annotations
@@ -14,12 +16,13 @@ from typing import Any
 
 import gymnasium
 import numpy as np
+from tqdm.auto import tqdm
 
 from cvae_dmp.data import Dataset
 from cvae_dmp.model import CVAEDMP, ModelConfig
 from cvae_dmp.robot import ENV_IDS
 from cvae_dmp.robot.panda import PANDA_IDS, make_panda, scene_of, to_action
-from cvae_dmp.robot.planner import Planner, Settings
+from cvae_dmp.robot.planner import Plan, Planner, Scene, Settings
 
 __all__ = ["ENVS", "EnvSpec", "run_episodes", "summary_figure", "train_model"]
 
@@ -38,8 +41,9 @@ class EnvSpec:
         The planner's task.
     settings : dict
         Changes to the planner's :class:`Settings` (panda-gym allows 50 ticks an episode,
-        so its motions run faster; the push height raised near the end of the reach,
-        made for our env's IK, lost episodes there and is off).
+        so its motions run faster and the arm may lag farther behind the approach; the
+        push height raised near the end of the reach, made for our env's IK, lost episodes
+        there and is off).
     """
 
     gym_id: str
@@ -53,7 +57,7 @@ ENVS: dict[str, EnvSpec] = {
     "panda-push": EnvSpec(
         PANDA_IDS["panda-push"],
         "push",
-        {"dmp_steps": 8, "push_steps": 3, "push_lag": 0.015, "edge_raise": 0.0},
+        {"dmp_steps": 12, "lag": 0.06, "push_steps": 3, "push_lag": 0.015, "edge_raise": 0.0},
     ),
 }
 
@@ -94,6 +98,7 @@ def run_episodes(
     render_dir: str | Path | None = None,
     shapes: dict[str, str] | None = None,
     frame_every: int = 2,
+    progress: bool = False,
 ) -> dict[str, Any]:
     """Success rate and per-episode metrics of ``episodes`` seeded episodes.
 
@@ -113,6 +118,8 @@ def run_episodes(
     shapes : dict, optional
         The planner's shapes (see :class:`Planner`).
     frame_every : int
+    progress : bool
+        Show tqdm progress bars (training, episodes with the running success rate).
 
     Returns
     -------
@@ -128,47 +135,32 @@ def run_episodes(
         raise ValueError(f"episodes: expected >= 1, got {episodes}")
     begin = time.perf_counter()
     spec = ENVS[env]
-    model = train_model(seed) if model is None else model
+    model = train_model(seed, progress=progress) if model is None else model
     planner = Planner(model, shapes=shapes, settings=replace(Settings(), **spec.settings))
-    render = render_dir is not None
-    environment = _make(spec, render)
     seeds = [seed + i for i in range(episodes)]
-    scenes = [scene_of(environment.reset(seed=s)[0], environment) for s in seeds]
+    environment = _make(spec, False)
+    try:
+        scenes = [scene_of(environment.reset(seed=s)[0], environment) for s in seeds]
+    finally:
+        environment.close()
     plans = planner.plan(spec.kind, scenes)
     records, paths = [], []
-    out = Path(render_dir) if render else None
+    out = None if render_dir is None else Path(render_dir)
     if out is not None:
         out.mkdir(parents=True, exist_ok=True)
-    for index, (s, plan) in enumerate(zip(seeds, plans, strict=True)):
-        obs, info = environment.reset(seed=s)
-        scene = scene_of(obs, environment)
-        controller = planner.controller(plan, scene)
-        steps, done = 0, bool(info.get("is_success", False))
-        while not done:
-            if out is not None and index == 0 and steps % frame_every == 0:
-                _save_frame(environment.render(), out / f"frame_{steps:03d}.png")
-            now = scene_of(obs, environment)
-            target, open_fingers = controller(now.ee, now.obj, now.goal)
-            size = environment.action_space.shape[0]
-            velocity = np.asarray(obs["observation"][3:6], dtype=np.float64)
-            action = to_action(target, now.ee, open_fingers, size, velocity)
-            obs, _, terminated, truncated, info = environment.step(action)
-            steps += 1
-            done = terminated or truncated
-        success = bool(info["is_success"])
-        final = scene_of(obs, environment)
-        paths.append((scene, np.array([*controller.path, final.ee]), final.obj))
-        records.append(
-            {
-                "seed": s,
-                "success": success,
-                "steps": steps,
-                "final_error": _distance(obs),
-                "shapes": [stroke.shape for stroke in plan.strokes],
-                "realignments": controller.realignments,
-            }
-        )
-    environment.close()
+    bar = tqdm(
+        zip(seeds, plans, strict=True),
+        total=episodes,
+        desc=f"robot {env}",
+        disable=not progress,
+        leave=False,
+    )
+    for index, (s, plan) in enumerate(bar):
+        frames = out if index == 0 else None
+        record, path = _run_episode(spec, planner, plan, s, frames, frame_every)
+        records.append(record)
+        paths.append(path)
+        bar.set_postfix(success=f"{np.mean([r['success'] for r in records]):.3f}")
     if out is not None:
         summary_figure(paths, spec.kind, out / "summary.png", title=f"{env}: {spec.gym_id}")
     return {
@@ -181,6 +173,54 @@ def run_episodes(
         "seconds": time.perf_counter() - begin,
         "episodes": records,
     }
+
+
+def _run_episode(
+    spec: EnvSpec,
+    planner: Planner,
+    plan: Plan,
+    seed: int,
+    frames: Path | None,
+    frame_every: int,
+) -> tuple[dict[str, Any], tuple[Scene, np.ndarray, np.ndarray]]:
+    """One closed-loop episode in a fresh environment reset with ``seed``.
+
+    Returns
+    -------
+    record : dict
+        ``seed``, ``success``, ``steps``, ``final_error``, ``shapes``, ``realignments``.
+    path : (Scene, ndarray (T, 3), ndarray (3,))
+        The start scene, the end-effector path and the final cube position.
+    """
+    environment = _make(spec, frames is not None)
+    try:
+        obs, info = environment.reset(seed=seed)
+        scene = scene_of(obs, environment)
+        controller = planner.controller(plan, scene)
+        size = environment.action_space.shape[0]
+        steps, done = 0, bool(info.get("is_success", False))
+        while not done:
+            if frames is not None and steps % frame_every == 0:
+                _save_frame(environment.render(), frames / f"frame_{steps:03d}.png")
+            now = scene_of(obs, environment)
+            target, open_fingers = controller(now.ee, now.obj, now.goal)
+            velocity = np.asarray(obs["observation"][3:6], dtype=np.float64)
+            action = to_action(target, now.ee, open_fingers, size, velocity)
+            obs, _, terminated, truncated, info = environment.step(action)
+            steps += 1
+            done = terminated or truncated
+        final = scene_of(obs, environment)
+    finally:
+        environment.close()
+    record = {
+        "seed": seed,
+        "success": bool(info["is_success"]),
+        "steps": steps,
+        "final_error": _distance(obs),
+        "shapes": [stroke.shape for stroke in plan.strokes],
+        "realignments": controller.realignments,
+    }
+    return record, (scene, np.array([*controller.path, final.ee]), final.obj)
 
 
 def _save_frame(image: np.ndarray | None, path: Path) -> None:
