@@ -124,6 +124,18 @@ def test_finetune_reaches_via_point(model: CVAEDMP) -> None:
     np.testing.assert_array_equal(result.initial, untuned.positions)
 
 
+def test_finetune_steps_override(model: CVAEDMP) -> None:
+    untuned = model.generate("2", START, GOAL)
+    via = untuned.positions[:, 50][:, None] + np.array([-0.3, 0.1])
+    short = model.finetune(untuned, via_points=via, steps=3).via_distance
+    longer = model.finetune(untuned, via_points=via, steps=4 * SMALL.finetune_steps).via_distance
+    default = model.finetune(untuned, via_points=via).via_distance
+    assert longer.max() < default.max() < short.max()
+    for bad in (0, -1, 2.5, True):
+        with pytest.raises(ValueError, match="steps"):
+            model.finetune(untuned, via_points=via, steps=bad)
+
+
 def test_finetune_several_via_points_with_times(model: CVAEDMP) -> None:
     untuned = model.generate("1", START, GOAL, n=2, sample=False)
     points = untuned.positions[0, [30, 70]] + np.array([[-0.1, 0.0], [0.1, 0.0]])

@@ -199,3 +199,56 @@ def test_push_height_rises_near_the_end_of_the_reach(model):
     assert controller._push_height(np.zeros(2)) == s.push_height
     corner = controller._push_height(np.array([0.2, 0.2]))
     assert corner == pytest.approx(s.push_height + s.edge_raise)
+
+
+def test_targets_stay_within_the_reach(model):
+    controller, s = push_controller(model)
+    base = np.asarray(s.base)
+    far = controller._into_workspace(np.array([0.35, 0.3]))
+    assert np.linalg.norm(far - base) == pytest.approx(s.reach)
+    assert np.abs(far).max() <= s.workspace
+    inside = np.array([0.1, -0.25])
+    np.testing.assert_array_equal(controller._into_workspace(inside), inside)
+
+
+@pytest.mark.parametrize("x", [0.14, 0.15])
+def test_push_start_beyond_the_reach_moves_in_then_around(model, x):
+    controller, s = push_controller(model)
+    obj, goal = np.array([x, 0.0, 0.02]), np.array([-0.1, 0.0, 0.02])
+    direction, behind, _ = push_points(obj, goal, s)
+    assert np.linalg.norm(behind - np.asarray(s.base)) > s.reach  # the nominal start
+    turned, start = controller._reachable_push(obj[:2], direction, behind)
+    assert np.linalg.norm(start - np.asarray(s.base)) <= s.reach + 1e-12
+    radius = np.linalg.norm(start - obj[:2])
+    assert s.pusher_offset + s.min_standoff - 1e-12 <= radius < s.pusher_offset + s.standoff
+    np.testing.assert_allclose(turned, (obj[:2] - start) / radius, atol=1e-12)
+    if x == 0.14:  # moving closer is enough
+        np.testing.assert_allclose(turned, direction, atol=1e-12)
+    else:  # the start also turns around the cube, as little as needed
+        assert 0.0 < np.arccos(turned @ direction) < np.pi / 2
+
+
+def test_push_goes_down_only_behind_and_clear_of_the_cube(model):
+    controller, s = push_controller(model)
+    obj, direction = np.zeros(3), np.array([1.0, 0.0])
+    behind = -(s.pusher_offset + s.standoff)
+    assert controller._behind_clear(np.array([behind, 0.005, 0.08]), obj, direction)
+    assert not controller._behind_clear(np.array([behind, 0.02, 0.08]), obj, direction)
+    touching = -(s.pusher_offset + 0.5 * s.clearance)
+    assert not controller._behind_clear(np.array([touching, 0.0, 0.08]), obj, direction)
+    assert not controller._behind_clear(np.array([0.1, 0.0, 0.08]), obj, direction)
+
+
+def test_push_dmp_does_not_fall_behind_the_pusher(model):
+    controller, _ = push_controller(model)
+    tracker, direction = controller.tracker, np.array([0.6, 0.8])
+    tracker.y, tracker.z = np.array([0.5, 0.5]), -0.3 * direction
+    pusher = np.array([0.5, 0.5]) + 0.1 * direction + 0.02 * np.array([-0.8, 0.6])
+    tracker.not_behind(pusher, direction)
+    np.testing.assert_allclose((tracker.y - pusher) @ direction, 0.0, atol=1e-15)
+    np.testing.assert_array_equal(tracker.z, np.zeros(2))
+    ahead = tracker.y + 0.05 * direction
+    tracker.y, tracker.z = ahead.copy(), 0.2 * direction
+    tracker.not_behind(pusher, direction)
+    np.testing.assert_array_equal(tracker.y, ahead)
+    np.testing.assert_allclose(tracker.z, 0.2 * direction)

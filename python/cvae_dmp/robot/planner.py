@@ -470,7 +470,7 @@ class Controller:
         xy = np.clip(xy, -s.workspace, s.workspace)
         base = np.asarray(s.base)
         distance = float(np.linalg.norm(xy - base))
-        return base + (xy - base) * min(1.0, s.reach / distance) if distance > 0 else xy
+        return xy if distance <= s.reach else base + (xy - base) * (s.reach / distance)
 
     def _reachable_push(
         self, obj: np.ndarray, direction: np.ndarray, behind: np.ndarray
