@@ -7,7 +7,7 @@ import json
 from pathlib import Path
 
 from cvae_dmp.model import CVAEDMP
-from cvae_dmp.robot.runner import ENVS, run_episodes
+from cvae_dmp.robot.runner import ENVS, run_episodes, train_model
 
 __all__ = ["add_parser", "run"]
 
@@ -28,8 +28,11 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     )
     parser.add_argument("--env", choices=sorted(ENVS), required=True)
     parser.add_argument("--episodes", type=int, default=20, help="number of episodes")
-    parser.add_argument("--seed", type=int, default=0, help="seed of episode 0 and the model")
+    parser.add_argument("--seed", type=int, default=0, help="seed of episode 0")
     parser.add_argument("--model", help="a saved CVAEDMP (default: train one on digits 1 2 3 7)")
+    parser.add_argument(
+        "--model-seed", type=int, help="seed of the trained model (default: --seed)"
+    )
     parser.add_argument("--shape", help="model task of the push stroke ('auto': best fit)")
     parser.add_argument("--json", help="write the metrics there")
     parser.add_argument("--render", metavar="DIR", help="write PNG frames and summary.png there")
@@ -44,7 +47,10 @@ def run(args: argparse.Namespace) -> dict:
     dict
         The metrics of :func:`cvae_dmp.robot.runner.run_episodes`.
     """
-    model = CVAEDMP.load(args.model) if args.model else None
+    if args.model:
+        model = CVAEDMP.load(args.model)
+    else:
+        model = train_model(args.seed if args.model_seed is None else args.model_seed, True)
     shapes = {"push": args.shape} if args.shape else None
     result = run_episodes(
         args.env,

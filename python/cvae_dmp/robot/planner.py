@@ -128,7 +128,8 @@ class Settings:
         the stroke sets the timing of the push, the line its path).
     realign : float
         Off-line distance (or an end effector not behind the cube) that makes the
-        controller lift, go behind the cube again and restart the push.
+        controller go behind the cube again (around it at push height, or over it where
+        that leaves the workspace) and restart the push.
     grasp_height, carry_height : float
         End-effector heights when closing the fingers on the cube and when carrying it.
     push_steps : int
