@@ -473,6 +473,10 @@ class Controller:
         distance = float(np.linalg.norm(xy - base))
         return xy if distance <= s.reach else base + (xy - base) * (s.reach / distance)
 
+    def _beyond(self, xy: np.ndarray) -> float:
+        """How far the plane point ``xy`` lies outside the workspace (0 inside)."""
+        return float(np.linalg.norm(self._into_workspace(xy) - xy))
+
     def _reachable_push(
         self, obj: np.ndarray, direction: np.ndarray, behind: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
@@ -493,7 +497,7 @@ class Controller:
         -------
         direction, behind : ndarray, shape (2,)
         """
-        if np.linalg.norm(self._into_workspace(behind) - behind) < 1e-9:
+        if self._beyond(behind) == 0.0:
             return direction, behind
         s = self.settings
         angle = float(np.arctan2(-direction[1], -direction[0]))
@@ -501,7 +505,7 @@ class Controller:
         for turn in _TURNS:
             for radius in radii:
                 point = obj + radius * np.array([np.cos(angle + turn), np.sin(angle + turn)])
-                if np.linalg.norm(self._into_workspace(point) - point) < 1e-9:
+                if self._beyond(point) == 0.0:
                     return (obj - point) / radius, point
         return direction, self._into_workspace(behind)
 
@@ -622,7 +626,7 @@ class Controller:
             turn = 0.0
         step = float(np.clip(turn, -s.around_step, s.around_step))
         target = obj[:2] + s.around_radius * np.array([np.cos(angle + step), np.sin(angle + step)])
-        if np.linalg.norm(self._into_workspace(target) - target) > 0.005:
+        if self._beyond(target) > 0.005:
             self._set("lift")
             return np.append(ee[:2], s.approach_height), False
         return np.append(target, self._push_height(target)), False
