@@ -43,7 +43,8 @@ class EnvSpec:
         Changes to the planner's :class:`Settings` (panda-gym allows 50 ticks an episode,
         so its motions run faster and the arm may lag farther behind the approach; the
         push height raised near the end of the reach, made for our env's IK, lost episodes
-        there and is off).
+        there and is off; its arm is commanded out to 0.81 m from the base, where ours
+        lets the hand dip).
     """
 
     gym_id: str
@@ -57,7 +58,14 @@ ENVS: dict[str, EnvSpec] = {
     "panda-push": EnvSpec(
         PANDA_IDS["panda-push"],
         "push",
-        {"dmp_steps": 12, "lag": 0.06, "push_steps": 3, "push_lag": 0.015, "edge_raise": 0.0},
+        {
+            "dmp_steps": 12,
+            "lag": 0.06,
+            "push_steps": 3,
+            "push_lag": 0.015,
+            "edge_raise": 0.0,
+            "reach": 0.81,
+        },
     ),
 }
 
