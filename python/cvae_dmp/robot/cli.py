@@ -50,7 +50,8 @@ def run(args: argparse.Namespace) -> dict:
     if args.model:
         model = CVAEDMP.load(args.model)
     else:
-        model = train_model(args.seed if args.model_seed is None else args.model_seed, True)
+        model_seed = args.seed if args.model_seed is None else args.model_seed
+        model = train_model(model_seed, progress=True)
     shapes = {"push": args.shape} if args.shape else None
     result = run_episodes(
         args.env,

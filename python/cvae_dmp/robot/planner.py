@@ -375,7 +375,21 @@ class _Tracker:
         return min(1.0, self.k / (self.force.shape[0] - 1))
 
 
+# turns of the push start around the cube, nearest first: 0, +5, -5, +10, ... +-180 degrees
 _TURNS = np.pi / 36 * np.array([0, *(sign * k for k in range(1, 37) for sign in (1, -1))])
+
+
+def _normal(direction: np.ndarray) -> np.ndarray:
+    """The unit ``direction`` (2,) turned by +90 degrees."""
+    return np.array([-direction[1], direction[0]])
+
+
+def _line_offset(
+    point: np.ndarray, centre: np.ndarray, direction: np.ndarray
+) -> tuple[float, float]:
+    """``(along, lateral)`` of a plane ``point`` from ``centre`` on the unit ``direction``."""
+    offset = np.asarray(point)[:2] - np.asarray(centre)[:2]
+    return float(offset @ direction), float(offset @ _normal(direction))
 
 
 def _blend(progress: float) -> float:
@@ -477,6 +491,12 @@ class Controller:
         """How far the plane point ``xy`` lies outside the workspace (0 inside)."""
         return float(np.linalg.norm(self._into_workspace(xy) - xy))
 
+    def _inside(self, points: np.ndarray) -> np.ndarray:
+        """Whether plane points (..., 2) lie in the workspace, shape (...)."""
+        s = self.settings
+        in_box = (np.abs(points) <= s.workspace).all(-1)
+        return in_box & (np.linalg.norm(points - np.asarray(s.base), axis=-1) <= s.reach)
+
     def _reachable_push(
         self, obj: np.ndarray, direction: np.ndarray, behind: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray]:
@@ -497,17 +517,18 @@ class Controller:
         -------
         direction, behind : ndarray, shape (2,)
         """
-        if self._beyond(behind) == 0.0:
+        if self._inside(behind):
             return direction, behind
         s = self.settings
-        angle = float(np.arctan2(-direction[1], -direction[0]))
+        angles = np.arctan2(-direction[1], -direction[0]) + _TURNS[:, None]
         radii = np.linspace(s.pusher_offset + s.standoff, s.pusher_offset + s.min_standoff, 4)
-        for turn in _TURNS:
-            for radius in radii:
-                point = obj + radius * np.array([np.cos(angle + turn), np.sin(angle + turn)])
-                if self._beyond(point) == 0.0:
-                    return (obj - point) / radius, point
-        return direction, self._into_workspace(behind)
+        unit = np.stack([np.cos(angles), np.sin(angles)], axis=-1)  # (turns, 1, 2)
+        points = obj + radii[None, :, None] * unit  # (turns, radii, 2), nearest turn first
+        found = np.flatnonzero(self._inside(points))
+        if found.size == 0:
+            return direction, self._into_workspace(behind)
+        turn, ring = np.unravel_index(found[0], points.shape[:2])
+        return (obj - points[turn, ring]) / radii[ring], points[turn, ring]
 
     def _behind_clear(self, ee: np.ndarray, obj: np.ndarray, direction: np.ndarray) -> bool:
         """Whether the fingers may go down: behind the cube, on its line, clear of it.
@@ -518,9 +539,7 @@ class Controller:
         point instead of waiting for it.
         """
         s = self.settings
-        offset = ee[:2] - obj[:2]
-        along = float(offset @ direction)
-        lateral = float(offset @ np.array([-direction[1], direction[0]]))
+        along, lateral = _line_offset(ee, obj, direction)
         far = s.pusher_offset + s.standoff + 0.02
         return abs(lateral) < 0.01 and -far < along < -(s.pusher_offset + s.clearance)
 
@@ -587,9 +606,7 @@ class Controller:
                 self._set("approach")
                 return self._push(ee, obj, goal)
             return np.append(ee[:2], s.approach_height), False
-        normal = np.array([-direction[1], direction[0]])
-        offset = ee[:2] - obj[:2]
-        lateral, along = float(offset @ normal), float(offset @ direction)
+        along, lateral = _line_offset(ee, obj, direction)
         if abs(lateral) > s.realign or along > -s.pusher_offset + 0.01:
             self.realignments += 1
             self._set("around")
@@ -598,7 +615,7 @@ class Controller:
         # a DMP that fell behind the pusher (the line turned) would pull it off the cube
         self.tracker.not_behind(self.frame.to_model(ee), direction)
         xy = self._follow(ee, ee_goal, lag=s.push_lag, steps=s.push_steps)
-        xy = xy - s.lateral_gain * lateral * normal
+        xy = xy - s.lateral_gain * lateral * _normal(direction)
         return np.append(xy, self._push_height(xy)), False
 
     def _around(

@@ -163,19 +163,21 @@ def run_episodes(
         disable=not progress,
         leave=False,
     )
+    successes = 0
     for index, (s, plan) in enumerate(bar):
         frames = out if index == 0 else None
         record, path = _run_episode(spec, planner, plan, s, frames, frame_every)
         records.append(record)
         paths.append(path)
-        bar.set_postfix(success=f"{np.mean([r['success'] for r in records]):.3f}")
+        successes += record["success"]
+        bar.set_postfix(success=f"{successes / (index + 1):.3f}")
     if out is not None:
         summary_figure(paths, spec.kind, out / "summary.png", title=f"{env}: {spec.gym_id}")
     return {
         "env": env,
         "gym_id": spec.gym_id,
         "seed": seed,
-        "success_rate": float(np.mean([r["success"] for r in records])),
+        "success_rate": successes / episodes,
         "mean_steps": float(np.mean([r["steps"] for r in records])),
         "final_error": float(np.mean([r["final_error"] for r in records])),
         "seconds": time.perf_counter() - begin,
