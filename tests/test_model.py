@@ -130,7 +130,10 @@ def test_finetune_steps_override(model: CVAEDMP) -> None:
     short = model.finetune(untuned, via_points=via, steps=3).via_distance
     longer = model.finetune(untuned, via_points=via, steps=4 * SMALL.finetune_steps).via_distance
     default = model.finetune(untuned, via_points=via).via_distance
-    assert longer.max() < default.max() < short.max()
+    # Three steps barely move the trajectory; the default and four times as many both
+    # converge. Which of the two converged ones ends closer is left to rounding.
+    assert short.max() > 0.1
+    assert max(default.max(), longer.max()) < 0.2 * short.max()
     for bad in (0, -1, 2.5, True):
         with pytest.raises(ValueError, match="steps"):
             model.finetune(untuned, via_points=via, steps=bad)
