@@ -15,6 +15,10 @@ CONFIGS = [
     {"n_dims": 3, "n_basis": 20, "n_steps": 64, "scaling": "paper", "alpha_z": 40.0},
     {"n_dims": 3, "n_basis": 2, "n_steps": 2, "scaling": "none", "beta_z": 3.0},
     {"n_dims": 2, "n_basis": 30, "n_steps": 3, "scaling": "paper", "alpha_x": 1.0},
+    {"n_dims": 4, "n_basis": 20, "n_steps": 60, "scaling": "similarity"},
+    {"n_dims": 4, "n_basis": 20, "n_steps": 60, "scaling": "upright"},
+    {"n_dims": 3, "n_basis": 10, "n_steps": 40, "scaling": "similarity", "spatial_dims": 2},
+    {"n_dims": 4, "n_basis": 10, "n_steps": 40, "scaling": "paper", "spatial_dims": 3},
     {
         "n_dims": 2,
         "n_basis": 12,

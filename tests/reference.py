@@ -29,10 +29,16 @@ class Params:
     tau: float = 1.0
     run_time: float = 1.0
     scaling: str = "similarity"
+    spatial_dims: int | None = None
 
     def __post_init__(self):
         if self.beta_z is None:
             object.__setattr__(self, "beta_z", self.alpha_z / 4)
+        if self.spatial_dims is None:
+            geometric = self.scaling in ("similarity", "upright")
+            object.__setattr__(
+                self, "spatial_dims", min(self.n_dims, 3) if geometric else self.n_dims
+            )
 
     @property
     def dt(self) -> float:
@@ -83,27 +89,68 @@ def basis(p: Params) -> np.ndarray:
     return psi / psi.sum(axis=1, keepdims=True)
 
 
-def frame(y0, goal, scaling: str):
-    """The frame S(y0, g) of the forcing term; (..., d) -> (..., d, d)."""
+def _planar(v, xp):
+    """[[v_x, -v_y], [v_y, v_x]]; (..., 2) -> (..., 2, 2)."""
+    vx, vy = v[..., 0], v[..., 1]
+    return xp.stack([xp.stack([vx, -vy], -1), xp.stack([vy, vx], -1)], -2)
+
+
+def _minimal_rotation(v, xp):
+    """|v| R with R the rotation of e1 onto v / |v| about their common normal (axis-angle
+    form, Rodrigues); (..., 3) -> (..., 3, 3). Undefined for v along -e1."""
+    n = (v * v).sum(-1) ** 0.5
+    u = v / n[..., None]
+    zero = u[..., 0] * 0
+    axis = xp.stack([zero, -u[..., 2], u[..., 1]], -1)  # e1 x u
+    sin = (axis * axis).sum(-1) ** 0.5
+    cos = u[..., 0]
+    k = axis / sin[..., None]
+    skew = xp.stack(
+        [
+            xp.stack([zero, -k[..., 2], k[..., 1]], -1),
+            xp.stack([k[..., 2], zero, -k[..., 0]], -1),
+            xp.stack([-k[..., 1], k[..., 0], zero], -1),
+        ],
+        -2,
+    )
+    eye = xp.eye(3, dtype=v.dtype)
+    rotation = eye + sin[..., None, None] * skew + (1 - cos)[..., None, None] * (skew @ skew)
+    return n[..., None, None] * rotation
+
+
+def frame(y0, goal, scaling: str, spatial: int | None = None):
+    """The frame S(y0, g) of the forcing term; (..., d) -> (..., d, d).
+
+    It acts on the first ``spatial`` dimensions (all by default) and is the identity on the
+    others.
+    """
     xp = _ns(y0)
     v = goal - y0
     d = v.shape[-1]
+    k = d if spatial is None else spatial
     eye = xp.eye(d, dtype=v.dtype)
     if scaling == "none":
         return xp.zeros_like(v)[..., None] + eye
-    if scaling == "paper" or (scaling == "similarity" and d == 1):
-        return v[..., :, None] * eye
-    if scaling == "similarity" and d == 2:
-        vx, vy = v[..., 0], v[..., 1]
-        return xp.stack([xp.stack([vx, -vy], -1), xp.stack([vy, vx], -1)], -2)
-    raise ValueError(f"no frame for scaling={scaling!r} with d={d}")
+    if scaling == "paper" or (scaling == "similarity" and k == 1):
+        scale = xp.concatenate([v[..., :k], xp.ones_like(v[..., k:])], -1)
+        return scale[..., :, None] * eye
+    if scaling == "similarity" and k in (2, 3):
+        block = _planar(v, xp) if k == 2 else _minimal_rotation(v[..., :3], xp)
+        group = 2 if k == 2 else 3
+    elif scaling == "upright" and k == 3:
+        block, group = _planar(v, xp), 2
+    else:
+        raise ValueError(f"no frame for scaling={scaling!r} with spatial={k}")
+    top = xp.concatenate([block, xp.zeros_like(v[..., :group, None] * v[..., None, group:])], -1)
+    rest = xp.zeros_like(v)[..., group:, None] + eye[group:]
+    return xp.concatenate([top, rest], -2)
 
 
 def forcing(weights, p: Params, y0, goal):
     """f[k] = S(y0, g) @ (w @ Phi[k]) * x[k]; weights (B, d, N) -> force (B, L, d)."""
     phi, x = _like(basis(p), weights), _like(phase(p), weights)
     u = (weights @ phi.T).swapaxes(-1, -2) * x[:, None]
-    return u @ frame(y0, goal, p.scaling).swapaxes(-1, -2)
+    return u @ frame(y0, goal, p.scaling, p.spatial_dims).swapaxes(-1, -2)
 
 
 # --- forward, inverse, step ---------------------------------------------------------------------
@@ -160,7 +207,7 @@ def normal_matrix(p: Params, regularization: float) -> np.ndarray:
 def fit_weights(y: np.ndarray, p: Params, regularization: float = 1e-8) -> np.ndarray:
     """Ridge fit of the demonstrations' force; y (B, L, d) -> weights (B, d, N)."""
     f = inverse_dynamics(y, p)
-    s = frame(y[..., 0, :], y[..., -1, :], p.scaling)
+    s = frame(y[..., 0, :], y[..., -1, :], p.scaling, p.spatial_dims)
     if np.any(np.abs(np.linalg.det(s)) == 0):
         raise ValueError("singular frame")
     target = np.linalg.solve(s[..., None, :, :], f[..., None])[..., 0]  # S^{-1} f, (B, L, d)

@@ -25,6 +25,7 @@ def test_defaults():
         "tau": 1.0,
         "run_time": 1.0,
         "scaling": "similarity",
+        "spatial_dims": 2,
     }
 
 
@@ -81,6 +82,8 @@ INVALID = [
     ("run_time", math.nan),
     ("run_time", math.inf),
     ("scaling", "foo"),
+    ("spatial_dims", 0),
+    ("spatial_dims", 3),  # more than n_dims = 2
 ]
 
 
@@ -96,8 +99,18 @@ def test_non_integer_size_raises_naming_it(field):
         DMPConfig(**{field: 2.5})
 
 
-def test_similarity_needs_at_most_two_dimensions():
-    with pytest.raises(ValueError, match=r"\bscaling\b"):
-        DMPConfig(n_dims=3, scaling="similarity")
+def test_the_spatial_group_defaults_to_at_most_three_dimensions():
+    assert DMPConfig(n_dims=1).spatial_dims == 1
+    assert DMPConfig(n_dims=4).spatial_dims == 3
+    assert DMPConfig(n_dims=7, scaling="upright").spatial_dims == 3
     for scaling in ["none", "paper"]:
-        assert DMPConfig(n_dims=3, scaling=scaling).n_dims == 3
+        assert DMPConfig(n_dims=5, scaling=scaling).spatial_dims == 5
+
+
+def test_geometric_frames_need_a_group_they_are_defined_on():
+    with pytest.raises(ValueError, match=r"\bscaling\b"):
+        DMPConfig(n_dims=4, spatial_dims=4, scaling="similarity")
+    for n_dims, spatial in [(2, 2), (4, 2)]:
+        with pytest.raises(ValueError, match=r"\bscaling\b"):
+            DMPConfig(n_dims=n_dims, spatial_dims=spatial, scaling="upright")
+    assert DMPConfig(n_dims=4, spatial_dims=4, scaling="paper").spatial_dims == 4

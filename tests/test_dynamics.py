@@ -18,6 +18,7 @@ from cvae_dmp import (
     step,
     via_point_distance,
 )
+from cvae_dmp.dynamics import frame_matrices
 from helpers import (
     BATCHES,
     CONFIGS,
@@ -367,3 +368,51 @@ def test_via_point_distance_matches_reference(d, n, b, dtype, tol):
         assert_close(dist, ref.via_point_distance(exact["y"], exact[pts]), tol)
     on_path = via_point_distance(y, arrays["points"])[0, 2:4]
     assert_close(on_path, np.zeros(2), 1e-12, scale=np.abs(y).max())
+
+
+@pytest.mark.parametrize(
+    ("scaling", "keeps_vertical"), [("similarity", False), ("upright", True)], ids=str
+)
+def test_a_3d_frame_maps_the_learned_shape_onto_a_new_start_and_goal(scaling, keeps_vertical):
+    """(x, y, z, gripper): the weights of a demo, played for a new start and goal, give the
+    demo's path moved by ``M = S_new S_demo^-1`` (a similarity of the spatial group; for
+    "upright" a planar one with heights kept) plus, in the dimensions that ``M`` leaves
+    alone, the plain attractor's response to the change of goal."""
+    cfg = DMPConfig(n_dims=4, scaling=scaling)
+    t = np.linspace(0.0, 1.0, cfg.n_steps)[:, None]
+    demo = np.hstack([t, 0.4 * t**2, 0.3 * np.sin(np.pi * t), (t > 0.5) * 1.0])
+    weights = fit_weights(demo, cfg)
+    y0, goal = np.array([0.2, -0.1, 0.5, 0.0]), np.array([-0.4, 0.6, 0.9, 1.0])
+    played = rollout(forcing(weights, cfg, y0, goal), y0, goal, cfg)
+    refit = rollout(forcing(weights, cfg, demo[0], demo[-1]), demo[0], demo[-1], cfg)
+    move = frame_matrices(y0, goal, cfg) @ frame_matrices(demo[0], demo[-1], cfg, inverse=True)
+    shift = (goal - y0) - move @ (demo[-1] - demo[0])
+    attractor = rollout(np.zeros_like(demo), np.zeros(4), shift, cfg)
+    np.testing.assert_allclose(played, y0 + (refit - demo[0]) @ move.T + attractor, atol=1e-12)
+    spatial = move[:3, :3]
+    gain = np.linalg.norm(goal[:2] - y0[:2]) / np.linalg.norm(demo[-1, :2] - demo[0, :2])
+    if keeps_vertical:
+        np.testing.assert_allclose(move[2], [0.0, 0.0, 1.0, 0.0], atol=1e-15)
+        np.testing.assert_allclose(
+            spatial[:2, :2] @ spatial[:2, :2].T, gain**2 * np.eye(2), atol=1e-12
+        )
+    else:
+        gain = np.linalg.norm(goal[:3] - y0[:3]) / np.linalg.norm(demo[-1, :3] - demo[0, :3])
+        np.testing.assert_allclose(spatial @ spatial.T, gain**2 * np.eye(3), atol=1e-12)
+        assert np.linalg.det(spatial) > 0
+        np.testing.assert_allclose(shift[:3], 0.0, atol=1e-12)
+    np.testing.assert_allclose(move[3], [0.0, 0.0, 0.0, 1.0], atol=0)
+
+
+@pytest.mark.parametrize(
+    ("scaling", "goal"),
+    [("similarity", [-1.0, 0.0, 0.0, 3.0]), ("upright", [0.0, 0.0, 1.0, 0.0])],
+)
+def test_an_undefined_3d_frame_is_an_error_naming_the_trajectory(scaling, goal):
+    cfg = DMPConfig(n_dims=4, scaling=scaling)
+    y0 = np.zeros((2, 4))
+    goals = np.array([[1.0, 0.5, 0.0, 0.0], goal])
+    with pytest.raises(ValueError, match="trajectory 1"):
+        frame_matrices(y0, goals, cfg)
+    with pytest.raises(ValueError, match="trajectory 1"):
+        fit_weights(np.linspace(y0, goals, cfg.n_steps, axis=1), cfg)

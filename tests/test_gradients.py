@@ -62,6 +62,9 @@ def test_rollout_gradcheck(return_z, shared):
         {"scaling": "similarity", "n_dims": 1},
         {"scaling": "paper", "n_dims": 3},
         {"scaling": "none"},
+        {"scaling": "similarity", "n_dims": 4},
+        {"scaling": "upright", "n_dims": 4},
+        {"scaling": "similarity", "n_dims": 3, "spatial_dims": 2},
     ],
     ids=config_id,
 )

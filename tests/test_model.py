@@ -5,7 +5,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import torch
-from cvae_dmp import CVAEDMP, Dataset, DMPConfig, fit_weights, forcing, rollout
+from cvae_dmp import (
+    CVAEDMP,
+    Dataset,
+    DMPConfig,
+    fit_weights,
+    forcing,
+    rollout,
+    via_point_distance,
+)
 from cvae_dmp.data import UnknownTaskError
 from cvae_dmp.evaluation import spread_ratio
 from cvae_dmp.model import ModelConfig, ModelFileError, augment
@@ -127,13 +135,15 @@ def test_finetune_reaches_via_point(model: CVAEDMP) -> None:
 def test_finetune_steps_override(model: CVAEDMP) -> None:
     untuned = model.generate("2", START, GOAL)
     via = untuned.positions[:, 50][:, None] + np.array([-0.3, 0.1])
-    short = model.finetune(untuned, via_points=via, steps=3).via_distance
+    initial = via_point_distance(untuned.positions, via).max()
+    one = model.finetune(untuned, via_points=via, steps=1).via_distance.max()
     longer = model.finetune(untuned, via_points=via, steps=4 * SMALL.finetune_steps).via_distance
     default = model.finetune(untuned, via_points=via).via_distance
-    # Three steps barely move the trajectory; the default and four times as many both
-    # converge. Which of the two converged ones ends closer is left to rounding.
-    assert short.max() > 0.1
-    assert max(default.max(), longer.max()) < 0.2 * short.max()
+    # One Adam step moves the trajectory by about the learning rate, far from the via-point;
+    # the default and four times as many steps both converge (which of the two ends closer
+    # is left to rounding, and so is any order of step counts: the schedule spans the run).
+    assert 0.1 * initial < one < initial
+    assert max(default.max(), longer.max()) < 0.1 * one
     for bad in (0, -1, 2.5, True):
         with pytest.raises(ValueError, match="steps"):
             model.finetune(untuned, via_points=via, steps=bad)

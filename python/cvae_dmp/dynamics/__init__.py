@@ -4,6 +4,7 @@ from cvae_dmp.dynamics.config import DMPConfig
 from cvae_dmp.dynamics.ops import (
     fit_weights,
     forcing,
+    frame_matrices,
     inverse_dynamics,
     rollout,
     step,
@@ -14,6 +15,7 @@ __all__ = [
     "DMPConfig",
     "fit_weights",
     "forcing",
+    "frame_matrices",
     "inverse_dynamics",
     "rollout",
     "step",

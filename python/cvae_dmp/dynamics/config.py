@@ -11,9 +11,9 @@ import numpy as np
 
 from cvae_dmp import _core
 
-Scaling = Literal["none", "paper", "similarity"]
+Scaling = Literal["none", "paper", "similarity", "upright"]
 
-SCALINGS: tuple[str, ...] = ("none", "paper", "similarity")
+SCALINGS: tuple[str, ...] = ("none", "paper", "similarity", "upright")
 
 
 @dataclass(frozen=True)
@@ -39,11 +39,18 @@ class DMPConfig:
         Time constant.
     run_time : float
         Duration ``T`` of the ``L`` samples, ``dt = T / (L - 1)``.
-    scaling : {"similarity", "paper", "none"}
-        Frame of the forcing term for a start and a goal. ``"similarity"`` (the default)
-        rotates and scales the demonstration's start-to-goal vector onto the new one, so a
-        new start and goal give the similarity transform of the learned shape, also where
-        ``g == y0`` in one dimension; ``"paper"`` is ``diag(g - y0)``; ``"none"`` the identity.
+    scaling : {"similarity", "upright", "paper", "none"}
+        Frame of the forcing term for a start and a goal, acting on the spatial group (the
+        first ``spatial_dims`` dimensions; the others, a gripper say, keep the identity).
+        ``"similarity"`` (the default) rotates and scales the demonstration's start-to-goal
+        vector onto the new one (in 3-D by the minimal rotation), so a new start and goal give
+        the similarity transform of the learned shape, also where ``g == y0`` in one
+        dimension; ``"upright"`` (3-D) does so in the horizontal plane only and keeps heights
+        as they are, so "down, close, lift" stays vertical; ``"paper"`` is ``diag(g - y0)``;
+        ``"none"`` the identity. See ``docs/dynamics.md``.
+    spatial_dims : int, optional
+        Size of the spatial group; by default ``min(n_dims, 3)`` for ``"similarity"`` and
+        ``"upright"`` and ``n_dims`` for ``"paper"`` and ``"none"``.
 
     Raises
     ------
@@ -60,9 +67,14 @@ class DMPConfig:
     tau: float = 1.0
     run_time: float = 1.0
     scaling: Scaling = "similarity"
+    spatial_dims: int | None = None
 
     def __post_init__(self) -> None:
-        for name in ("n_dims", "n_basis", "n_steps"):
+        if self.spatial_dims is None:
+            geometric = self.scaling in ("similarity", "upright")
+            spatial = min(self.n_dims, 3) if geometric and isinstance(self.n_dims, int) else None
+            object.__setattr__(self, "spatial_dims", self.n_dims if spatial is None else spatial)
+        for name in ("n_dims", "n_basis", "n_steps", "spatial_dims"):
             value = getattr(self, name)
             if isinstance(value, bool):
                 raise TypeError(f"DMPConfig.{name} must be an integer, got {value!r}")
@@ -125,6 +137,7 @@ def core_config(config: DMPConfig) -> _core.Config:
             config.tau,
             config.run_time,
             config.scaling,
+            config.spatial_dims,
         )
     except ValueError as err:
         raise ValueError(f"DMPConfig: {err}") from None

@@ -22,6 +22,7 @@ from cvae_dmp.dynamics.config import DMPConfig, core_config
 __all__ = [
     "fit_weights",
     "forcing",
+    "frame_matrices",
     "inverse_dynamics",
     "rollout",
     "step",
@@ -159,6 +160,35 @@ def fit_weights(y: Array, config: DMPConfig, regularization: float = 1e-8) -> Ar
         core_config(config), to_numpy(call.arrays["y"]), float(regularization)
     )
     return call.finish(_like(weights, call.arrays["y"]))
+
+
+def frame_matrices(y0: Array, goal: Array, config: DMPConfig, inverse: bool = False) -> Array:
+    """The frames ``S(y0, g)`` of ``config.scaling`` as matrices (the kernels' definition).
+
+    Parameters
+    ----------
+    y0, goal : array, shape (B, d) or (d,)
+    config : DMPConfig
+    inverse : bool
+        Return ``S^{-1}`` instead.
+
+    Returns
+    -------
+    array, shape (B, d, d) or (d, d)
+        ``forcing`` maps a canonical force ``u`` to ``S u``. Not differentiable.
+
+    Raises
+    ------
+    ValueError
+        Naming the first trajectory whose frame is singular (see ``docs/dynamics.md``).
+    """
+    config = _check_config(config)
+    call = prepare(_row(config, "y0"), y0, {_row(config, "goal"): goal})
+    a = call.arrays
+    out = _core.frame_matrices(
+        core_config(config), to_numpy(a["y0"]), to_numpy(a["goal"]), bool(inverse)
+    )
+    return call.finish(_like(out, a["y0"]))
 
 
 def forcing(weights: Array, config: DMPConfig, y0: Array, goal: Array) -> Array:

@@ -87,7 +87,7 @@ class CVAEDMP:
         Hyper-parameters; the defaults by default.
     dmp : DMPConfig, optional
         The dynamical system; by default ``DMPConfig(n_dims=d, n_steps=L)`` of the data
-        (``"paper"`` scaling for ``d > 2``).
+        (the similarity frame on the first ``min(d, 3)`` dimensions).
     """
 
     def __init__(self, config: ModelConfig | None = None, dmp: DMPConfig | None = None) -> None:
@@ -186,8 +186,7 @@ class CVAEDMP:
 
     def _dmp_for(self, dataset: Dataset) -> DMPConfig:
         if self.dmp is None:
-            scaling = "similarity" if dataset.n_dims <= 2 else "paper"
-            return DMPConfig(n_dims=dataset.n_dims, n_steps=dataset.n_steps, scaling=scaling)
+            return DMPConfig(n_dims=dataset.n_dims, n_steps=dataset.n_steps)
         if (self.dmp.n_dims, self.dmp.n_steps) != (dataset.n_dims, dataset.n_steps):
             raise ValueError(
                 f"dataset: trajectories of L={dataset.n_steps}, d={dataset.n_dims} do not fit "

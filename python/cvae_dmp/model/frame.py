@@ -1,38 +1,42 @@
 """The canonical frame of the forcing term: ``f = S(y0, g) u`` (see ``docs/dynamics.md``).
 
 The linear system of the DMP commutes with ``S`` (the identity, a diagonal, or a rotation
-with uniform scaling), so ``y = y0 + S y~`` where ``y~`` is the rollout of the canonical
-force ``u`` from 0 to the canonical goal ``S^{-1} (g - y0)``.
+with uniform scaling on the spatial group, the identity on the other dimensions), so
+``y = y0 + S y~`` where ``y~`` is the rollout of the canonical force ``u`` from 0 to the
+canonical goal ``S^{-1} (g - y0)``. The matrices come from the Rust core, the one
+definition of the frames that the kernels use too.
 """
 
 from __future__ import annotations
 
 import torch
 
-from cvae_dmp.dynamics import DMPConfig
+from cvae_dmp.dynamics import DMPConfig, frame_matrices
 
 __all__ = ["frame_matrix", "to_canonical"]
 
 
-def frame_matrix(y0: torch.Tensor, goal: torch.Tensor, config: DMPConfig) -> torch.Tensor:
-    """The frames ``S(y0, g)`` of ``config.scaling``.
+def frame_matrix(
+    y0: torch.Tensor, goal: torch.Tensor, config: DMPConfig, inverse: bool = False
+) -> torch.Tensor:
+    """The frames ``S(y0, g)`` of ``config.scaling`` (or their inverses).
 
     Parameters
     ----------
     y0, goal : torch.Tensor, shape (B, d)
     config : DMPConfig
+    inverse : bool
 
     Returns
     -------
-    torch.Tensor, shape (B, d, d)
+    torch.Tensor, shape (B, d, d), float64
+
+    Raises
+    ------
+    ValueError
+        If a frame is singular, naming the trajectory.
     """
-    v = goal - y0
-    batch, dims = v.shape
-    if config.scaling == "none":
-        return torch.eye(dims, dtype=v.dtype).expand(batch, dims, dims)
-    if config.scaling == "paper" or dims == 1:
-        return torch.diag_embed(v)
-    return torch.stack((torch.stack((v[:, 0], -v[:, 1]), 1), torch.stack((v[:, 1], v[:, 0]), 1)), 1)
+    return frame_matrices(y0.double(), goal.double(), config, inverse)
 
 
 def to_canonical(
@@ -48,19 +52,12 @@ def to_canonical(
 
     Returns
     -------
-    torch.Tensor, shape (B, L, d)
+    torch.Tensor, shape (B, L, d), float64
 
     Raises
     ------
     ValueError
-        If a frame is singular (``g == y0``, or in a dimension under ``"paper"`` scaling).
+        If a frame is singular (``g == y0``, or in a scaled dimension under ``"paper"``).
     """
-    frames = frame_matrix(y0, goal, config)
-    singular = torch.linalg.det(frames).abs() <= 1e-12
-    if singular.any():
-        index = int(torch.nonzero(singular)[0, 0])
-        raise ValueError(
-            f"trajectory {index}: its start and goal give a singular {config.scaling!r} "
-            "frame (the goal equals the start in a scaled dimension)"
-        )
-    return torch.linalg.solve(frames[:, None], (y - y0[:, None])[..., None])[..., 0]
+    inverse = frame_matrix(y0, goal, config, inverse=True)
+    return torch.einsum("bij,blj->bli", inverse, y.double() - y0.double()[:, None])

@@ -7,16 +7,28 @@ use crate::error::{DmpError, Result};
 
 /// How the forcing term is mapped from its canonical frame to a start `y0` and a goal `g`.
 ///
-/// The frame `S(y0, g)` is a `d x d` matrix applied to the canonical force:
-/// `None` is the identity, `Paper` is `diag(g - y0)` (Ijspeert's scaling, singular where
-/// `g == y0` in a dimension), `Similarity` is the rotation and uniform scaling that maps the
-/// first unit vector onto `g - y0` (defined for one and two dimensions).
+/// The frame `S(y0, g)` is a `d x d` matrix applied to the canonical force; it acts on the
+/// spatial group (the first `spatial_dims` dimensions) and is the identity on the others.
+/// On that group `None` is the identity, `Paper` is `diag(g - y0)` (Ijspeert's scaling,
+/// singular where `g == y0` in a dimension), `Similarity` is the rotation and uniform scaling
+/// that maps the first unit vector onto `g - y0` (one to three dimensions; in three the
+/// minimal rotation), and `Upright` (three dimensions) is the planar similarity of the
+/// horizontal part with the vertical kept as it is (see [`crate::frame`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Scaling {
     None,
     Paper,
     Similarity,
+    Upright,
 }
+
+/// Every scaling, in the order of their names in messages.
+pub const SCALINGS: [Scaling; 4] = [
+    Scaling::None,
+    Scaling::Paper,
+    Scaling::Similarity,
+    Scaling::Upright,
+];
 
 impl Scaling {
     /// The name used in configuration files and by the Python package.
@@ -25,6 +37,7 @@ impl Scaling {
             Scaling::None => "none",
             Scaling::Paper => "paper",
             Scaling::Similarity => "similarity",
+            Scaling::Upright => "upright",
         }
     }
 }
@@ -43,9 +56,12 @@ impl FromStr for Scaling {
             "none" => Ok(Scaling::None),
             "paper" => Ok(Scaling::Paper),
             "similarity" => Ok(Scaling::Similarity),
+            "upright" => Ok(Scaling::Upright),
             other => Err(DmpError::Config {
                 field: "scaling",
-                message: format!("must be one of 'none', 'paper', 'similarity', got '{other}'"),
+                message: format!(
+                    "must be one of 'none', 'paper', 'similarity', 'upright', got '{other}'"
+                ),
             }),
         }
     }
@@ -72,6 +88,9 @@ pub struct DmpConfig {
     pub run_time: f64,
     /// Scaling of the forcing term.
     pub scaling: Scaling,
+    /// Dimensions of the spatial group the scaling acts on (the first ones); the frame is
+    /// the identity on the others.
+    pub spatial_dims: usize,
 }
 
 impl Default for DmpConfig {
@@ -86,6 +105,7 @@ impl Default for DmpConfig {
             tau: 1.0,
             run_time: 1.0,
             scaling: Scaling::Similarity,
+            spatial_dims: 2,
         }
     }
 }
@@ -123,12 +143,34 @@ impl DmpConfig {
         positive("alpha_x", self.alpha_x)?;
         positive("tau", self.tau)?;
         positive("run_time", self.run_time)?;
-        if self.scaling == Scaling::Similarity && self.n_dims > 2 {
+        at_least("spatial_dims", self.spatial_dims, 1)?;
+        if self.spatial_dims > self.n_dims {
+            return Err(DmpError::Config {
+                field: "spatial_dims",
+                message: format!(
+                    "must be at most n_dims = {}, got {}",
+                    self.n_dims, self.spatial_dims
+                ),
+            });
+        }
+        let allowed = match self.scaling {
+            Scaling::Similarity => self.spatial_dims <= 3,
+            Scaling::Upright => self.spatial_dims == 3,
+            Scaling::None | Scaling::Paper => true,
+        };
+        if !allowed {
             return Err(DmpError::Config {
                 field: "scaling",
                 message: format!(
-                    "'similarity' is defined for n_dims <= 2, got n_dims = {}; use 'paper' or 'none'",
-                    self.n_dims
+                    "'{}' needs spatial_dims {}, got spatial_dims = {}; set spatial_dims or \
+                     use 'paper' or 'none'",
+                    self.scaling,
+                    if self.scaling == Scaling::Upright {
+                        "= 3"
+                    } else {
+                        "<= 3"
+                    },
+                    self.spatial_dims
                 ),
             });
         }
@@ -203,10 +245,25 @@ mod tests {
             ),
             (
                 DmpConfig {
-                    n_dims: 3,
+                    n_dims: 4,
+                    spatial_dims: 4,
                     ..Default::default()
                 },
                 "scaling",
+            ),
+            (
+                DmpConfig {
+                    scaling: Scaling::Upright,
+                    ..Default::default()
+                },
+                "scaling",
+            ),
+            (
+                DmpConfig {
+                    spatial_dims: 3,
+                    ..Default::default()
+                },
+                "spatial_dims",
             ),
         ];
         for (config, field) in cases {
@@ -219,7 +276,7 @@ mod tests {
 
     #[test]
     fn scaling_names_round_trip() {
-        for s in [Scaling::None, Scaling::Paper, Scaling::Similarity] {
+        for s in SCALINGS {
             assert_eq!(s.name().parse::<Scaling>().unwrap(), s);
         }
         assert!("sim".parse::<Scaling>().is_err());

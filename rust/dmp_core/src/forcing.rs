@@ -9,7 +9,7 @@ use nalgebra::{DMatrix, DMatrixView, DMatrixViewMut};
 use crate::basis::ForcingBasis;
 use crate::config::DmpConfig;
 use crate::error::{check_array, DmpError, Result};
-use crate::frame;
+use crate::frame::{self, Frame};
 use crate::parallel::for_each_trajectory;
 use crate::rollout::{batch_size, inverse_dynamics};
 use crate::Real;
@@ -28,6 +28,17 @@ impl<T: Real> Endpoints<'_, T> {
     fn validate(&self, rows: usize) -> Result<()> {
         check_array("y0", self.y0, rows, "(B, d)")?;
         check_array("goal", self.goal, rows, "(B, d)")
+    }
+
+    /// Checks that the frame of every trajectory of `batch` is finite and defined.
+    fn check_defined(&self, frame: &Frame, batch: usize) -> Result<()> {
+        let mut v = vec![T::zero(); self.y0.len() / batch.max(1)];
+        for b in 0..batch {
+            self.displacement(b, &mut v);
+            frame::check_displacement(&v, b)?;
+            frame.check_defined(&v, b)?;
+        }
+        Ok(())
     }
 
     /// Writes `g - y0` of trajectory `b` into `v` (`(d,)`).
@@ -87,8 +98,9 @@ pub fn forcing<T: Real>(
     let batch = batch_size("weights", weights, d * n, "(B, d, N)")?;
     check_array("weights", weights, batch * d * n, "(B, d, N)")?;
     endpoints.validate(batch * d)?;
+    let frame = Frame::of(config);
+    endpoints.check_defined(&frame, batch)?;
     let design = basis.design();
-    let scaling = config.scaling;
     let mut force = vec![T::zero(); batch * l * d];
     let mut canonical = vec![T::zero(); batch * l * d];
     for_each_trajectory(
@@ -106,7 +118,7 @@ pub fn forcing<T: Real>(
             );
             DMatrixViewMut::from_slice(u, l, count * d).gemm(T::one(), design, &w, T::zero());
             map_samples(config, endpoints, first, u, f, false, |v, u, out| {
-                frame::apply(scaling, v, u, out)
+                frame.apply(v, u, out)
             });
         },
     );
@@ -135,8 +147,9 @@ pub fn forcing_vjp<T: Real>(
     check_array("weights", weights, batch * d * n, "(B, d, N)")?;
     endpoints.validate(batch * d)?;
     check_array("grad_force", grad_force, batch * l * d, "(B, L, d)")?;
+    let frame = Frame::of(config);
+    endpoints.check_defined(&frame, batch)?;
     let design = basis.design();
-    let scaling = config.scaling;
     let mut grad_weights = vec![T::zero(); batch * d * n];
     // Per trajectory: [canonical force u (L, d) | S^T grad (L, d) | d v (d,)].
     let per = 2 * l * d + d;
@@ -165,19 +178,20 @@ pub fn forcing_vjp<T: Real>(
                 gu,
                 &mut grad,
                 true,
-                |v, g, out| frame::apply_transpose(scaling, v, g, out),
+                |v, g, out| frame.apply_transpose(v, g, out),
             );
             let gu = DMatrixView::from_slice(gu, l, count * d);
             DMatrixViewMut::from_slice(gw, n, count * d).gemm_tr(T::one(), design, &gu, T::zero());
-            let mut sample = vec![T::zero(); d];
+            let (mut sample, mut v) = (vec![T::zero(); d], vec![T::zero(); d]);
             for c in 0..count {
+                endpoints.displacement(first + c, &mut v);
                 let g_v = &mut gv[c * d..(c + 1) * d];
                 for k in 0..l {
                     for (j, value) in sample.iter_mut().enumerate() {
                         *value = u[(c * d + j) * l + k];
                     }
                     let g = &grad_force[((first + c) * l + k) * d..((first + c) * l + k + 1) * d];
-                    frame::accumulate_vjp(scaling, &sample, g, g_v);
+                    frame.accumulate_vjp(&v, &sample, g, g_v);
                 }
             }
         },
@@ -227,10 +241,12 @@ pub fn fit_weights<T: Real>(
         y0: &y0,
         goal: &goal,
     };
+    let frame = Frame::of(config);
     let mut v = vec![T::zero(); d];
     for b in 0..batch {
         endpoints.displacement(b, &mut v);
-        frame::check_invertible(config.scaling, &v, b)?;
+        frame::check_displacement(&v, b)?;
+        frame.check_invertible(&v, b)?;
     }
     let design = basis.design();
     let mut normal: DMatrix<T> = basis.normal().clone();
@@ -243,7 +259,6 @@ pub fn fit_weights<T: Real>(
              {regularization}; increase it"
         ))
     })?;
-    let scaling = config.scaling;
     let mut weights = vec![T::zero(); batch * d * n];
     let mut canonical = vec![T::zero(); batch * l * d];
     for_each_trajectory(
@@ -256,7 +271,7 @@ pub fn fit_weights<T: Real>(
             let first = chunk * CHUNK;
             let mut f = force[first * l * d..(first + count) * l * d].to_vec();
             map_samples(config, &endpoints, first, u, &mut f, true, |v, f, out| {
-                frame::solve(scaling, v, f, out)
+                frame.solve(v, f, out)
             });
             let u = DMatrixView::from_slice(u, l, count * d);
             let mut w = DMatrixViewMut::from_slice(w, n, count * d);

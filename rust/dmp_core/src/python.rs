@@ -47,6 +47,7 @@ impl Config {
         tau: f64,
         run_time: f64,
         scaling: &str,
+        spatial_dims: i64,
     ) -> PyResult<Self> {
         let inner = DmpConfig {
             n_dims: count("n_dims", n_dims)?,
@@ -58,6 +59,7 @@ impl Config {
             tau,
             run_time,
             scaling: scaling.parse::<Scaling>()?,
+            spatial_dims: count("spatial_dims", spatial_dims)?,
         };
         Ok(Config {
             basis64: ForcingBasis::new(&inner)?,
@@ -478,6 +480,42 @@ fn fit_weights<'py>(
     by_dtype!(y, fit_weights_typed(py, config, y, regularization))
 }
 
+fn frame_matrices_typed<'py, T: Float>(
+    py: Python<'py>,
+    config: &Config,
+    y0: &Bound<'py, PyAny>,
+    goal: &Bound<'py, PyAny>,
+    inverse: bool,
+) -> PyResult<Bound<'py, PyAny>> {
+    let y0 = read::<T>(y0, "y0")?;
+    let goal = read::<T>(goal, "goal")?;
+    let d = config.inner.n_dims;
+    let batch = batch_of(&y0, "y0", 2)?;
+    for (name, a) in [("y0", &y0), ("goal", &goal)] {
+        if a.shape() != [batch, d] {
+            return Err(PyValueError::new_err(format!(
+                "{name}: expected shape ({batch}, {d}), got {:?}",
+                a.shape()
+            )));
+        }
+    }
+    let (y0v, goalv) = (values(&y0, "y0")?, values(&goal, "goal")?);
+    let matrices = py.detach(|| crate::frame::matrices(&config.inner, y0v, goalv, inverse))?;
+    array(py, matrices, &[batch, d, d])
+}
+
+/// The frames `S(y0, g)` (or their inverses) `(B, d, d)` of starts and goals `(B, d)`.
+#[pyfunction]
+fn frame_matrices<'py>(
+    py: Python<'py>,
+    config: &Config,
+    y0: &Bound<'py, PyAny>,
+    goal: &Bound<'py, PyAny>,
+    inverse: bool,
+) -> PyResult<Bound<'py, PyAny>> {
+    by_dtype!(y0, frame_matrices_typed(py, config, y0, goal, inverse))
+}
+
 fn via_typed<'py, T: Float>(
     py: Python<'py>,
     y: &Bound<'py, PyAny>,
@@ -551,6 +589,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(forcing, m)?)?;
     m.add_function(wrap_pyfunction!(forcing_vjp, m)?)?;
     m.add_function(wrap_pyfunction!(fit_weights, m)?)?;
+    m.add_function(wrap_pyfunction!(frame_matrices, m)?)?;
     m.add_function(wrap_pyfunction!(via_point_distance, m)?)?;
     m.add_function(wrap_pyfunction!(via_point_distance_vjp, m)?)?;
     Ok(())

@@ -3,7 +3,7 @@
 
 use dmp_core::basis::{forcing_design, ForcingBasis};
 use dmp_core::forcing::{fit_weights, forcing, forcing_vjp, Endpoints};
-use dmp_core::frame;
+use dmp_core::frame::Frame;
 use dmp_core::rollout::{
     inverse_dynamics, rollout, rollout_adjoint, step, OutputGradients, RolloutInput, StepInput,
 };
@@ -17,6 +17,7 @@ fn config(n_steps: usize, n_dims: usize, scaling: Scaling) -> DmpConfig {
         n_dims,
         n_basis: 12,
         scaling,
+        spatial_dims: n_dims.min(3),
         ..Default::default()
     }
 }
@@ -158,18 +159,32 @@ fn rollout_adjoint_matches_finite_differences() {
     });
 }
 
+/// Every frame of a 4-D trajectory (the last dimension outside the spatial group).
+fn frames_4d() -> Vec<(Scaling, usize)> {
+    let mut out = vec![(Scaling::Upright, 3)];
+    for scaling in [Scaling::None, Scaling::Paper, Scaling::Similarity] {
+        out.extend((1..=3).map(|k| (scaling, k)));
+    }
+    out
+}
+
 #[test]
 fn forcing_vjp_matches_finite_differences() {
-    for scaling in [Scaling::None, Scaling::Paper, Scaling::Similarity] {
-        let c = config(20, 2, scaling);
+    for (scaling, spatial_dims) in frames_4d() {
+        let (d, l) = (4, 20);
+        let c = DmpConfig {
+            n_dims: d,
+            spatial_dims,
+            ..config(l, d, scaling)
+        };
         let basis = ForcingBasis::new(&c).unwrap();
         let n = c.n_basis;
-        let weights: Vec<f64> = (0..2 * 2 * n)
+        let weights: Vec<f64> = (0..2 * d * n)
             .map(|i| ((i * 7 % 13) as f64 - 6.0) / 2.0)
             .collect();
-        let y0 = vec![0.1, 0.2, -0.3, 0.4];
-        let goal = vec![1.0, -1.0, 0.5, 0.25];
-        let gf: Vec<f64> = (0..2 * 20 * 2)
+        let y0 = vec![0.1, 0.2, -0.3, 0.4, 0.0, -0.1, 0.3, 0.2];
+        let goal = vec![1.0, -1.0, 0.5, 0.25, -0.6, 0.3, 0.1, 0.9];
+        let gf: Vec<f64> = (0..2 * l * d)
             .map(|i| ((i * 3 % 5) as f64 - 2.0) / 2.0)
             .collect();
         let loss = |w: &[f64], y0: &[f64], goal: &[f64]| {
@@ -188,6 +203,50 @@ fn forcing_vjp_matches_finite_differences() {
         assert_gradient("weights", &g.weights, &weights, &|x| loss(x, &y0, &goal));
         assert_gradient("y0", &g.y0, &y0, &|x| loss(&weights, x, &goal));
         assert_gradient("goal", &g.goal, &goal, &|x| loss(&weights, &y0, x));
+    }
+}
+
+#[test]
+fn weights_fitted_in_any_frame_reproduce_the_demo() {
+    // A 4-D demo (x, y, z, gripper): in every invertible frame, the rollout of the forcing
+    // of its fitted weights, mapped back onto its start and goal, follows the demo.
+    let l = 80;
+    let y: Vec<f64> = (0..l)
+        .flat_map(|k| {
+            let t = k as f64 / (l - 1) as f64;
+            [
+                t,
+                0.3 * t * t,
+                0.2 * (3.0 * t).sin() + 0.1 * t,
+                0.5 - 0.5 * (3.0 * t).cos(),
+            ]
+        })
+        .collect();
+    for (scaling, spatial_dims) in frames_4d() {
+        let c = DmpConfig {
+            n_dims: 4,
+            spatial_dims,
+            n_basis: 40,
+            ..config(l, 4, scaling)
+        };
+        let basis = ForcingBasis::new(&c).unwrap();
+        let w = fit_weights(&basis, &y, 1e-10).unwrap();
+        let (y0, goal) = (&y[..4], &y[(l - 1) * 4..]);
+        let f = forcing(&basis, &w, &Endpoints { y0, goal }).unwrap();
+        let input = RolloutInput {
+            force: &f,
+            y0,
+            goal,
+            z0: None,
+            scale: None,
+        };
+        let back = rollout(&c, &input, false).unwrap().y;
+        let worst = back
+            .iter()
+            .zip(&y)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        assert!(worst < 2e-3, "{scaling} {spatial_dims}: {worst}");
     }
 }
 
@@ -218,12 +277,7 @@ fn fitted_weights_solve_the_ridge_normal_equations() {
         let design = forcing_design::<f64>(&c);
         let mut u = vec![0.0; 2 * l];
         for k in 0..l {
-            frame::solve(
-                scaling,
-                &v,
-                &force[2 * k..2 * k + 2],
-                &mut u[2 * k..2 * k + 2],
-            );
+            Frame::of(&c).solve(&v, &force[2 * k..2 * k + 2], &mut u[2 * k..2 * k + 2]);
         }
         for j in 0..2 {
             let target = DVector::from_iterator(l, (0..l).map(|k| u[2 * k + j]));
