@@ -2,8 +2,8 @@
 
 from __future__ import annotations
 
-from collections.abc import Sequence
-from dataclasses import dataclass
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -34,25 +34,33 @@ class Dataset:
         Integer index into ``task_names`` of each trajectory.
     task_names : tuple of str, length K
         Distinct, non-empty names of the tasks; a task may have no trajectories.
+    context : mapping of str to ndarray, optional
+        Per-trajectory conditions by name (e.g. a robot demo's ``object`` and ``goal``
+        positions): each an array of shape (B, k), finite. Stored as a dict of read-only
+        float64 copies; empty by default.
 
     Raises
     ------
     ValueError
         If a field has the wrong shape or type, the set is empty, L < 2, a value is not
-        finite, a label is out of range, or the task names are empty or repeated.
+        finite, a label is out of range, the task names are empty or repeated, or a
+        context entry is not a finite (B, k) array with a non-empty name.
     """
 
     trajectories: np.ndarray
     labels: np.ndarray
     task_names: tuple[str, ...]
+    context: Mapping[str, np.ndarray] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         trajectories = _checked_trajectories(self.trajectories)
         task_names = _checked_task_names(self.task_names)
         labels = _checked_labels(self.labels, trajectories.shape[0], len(task_names))
+        context = _checked_context(self.context, trajectories.shape[0])
         object.__setattr__(self, "trajectories", trajectories)
         object.__setattr__(self, "labels", labels)
         object.__setattr__(self, "task_names", task_names)
+        object.__setattr__(self, "context", context)
 
     # ---------------------------------------------------------------- loaders
 
@@ -151,9 +159,10 @@ class Dataset:
         Returns
         -------
         Dataset
-            ``trajectories`` of shape (B, L, d) as stored.
+            ``trajectories`` of shape (B, L, d) as stored, with the stored ``context``
+            (see :func:`~cvae_dmp.data.load_npz_context`).
         """
-        return cls(*loaders.load_npz(path, normalize))
+        return cls(*loaders.load_npz(path, normalize), context=loaders.load_npz_context(path))
 
     @classmethod
     def from_csv(
@@ -175,15 +184,18 @@ class Dataset:
     def to_npz(self, path: PathLike) -> None:
         """Write the data set in the npz layout (read back by :meth:`from_npz`).
 
+        The context is stored as ``context_<name>`` arrays.
+
         Parameters
         ----------
         path : str or os.PathLike
             The file to write, used as given.
         """
-        loaders.save_npz(path, self.trajectories, self.labels, self.task_names)
+        loaders.save_npz(path, self.trajectories, self.labels, self.task_names, self.context)
 
     def to_csv(self, path: PathLike) -> None:
-        """Write the data set in the csv layout (read back by :meth:`from_csv`).
+        """Write the data set in the csv layout (read back by :meth:`from_csv`); the
+        csv layout has no context.
 
         Parameters
         ----------
@@ -271,7 +283,8 @@ class Dataset:
         Returns
         -------
         Dataset
-            The trajectories of these tasks, in data set order, relabelled.
+            The trajectories of these tasks (and their context), in data set order,
+            relabelled.
 
         Raises
         ------
@@ -292,7 +305,8 @@ class Dataset:
         keep = relabel[self.labels] >= 0
         if not keep.any():
             raise ValueError(f"tasks {list(tasks)} have no trajectories")
-        return type(self)(self.trajectories[keep], relabel[self.labels[keep]], tasks)
+        context = {name: values[keep] for name, values in self.context.items()}
+        return type(self)(self.trajectories[keep], relabel[self.labels[keep]], tasks, context)
 
 
 def _read_only(array: np.ndarray) -> np.ndarray:
@@ -355,3 +369,25 @@ def _checked_labels(labels: np.ndarray, n_trajectories: int, n_tasks: int) -> np
             f"{array[outside[0]]} at position {outside[0]} is out of range"
         )
     return _read_only(array.astype(np.int64))
+
+
+def _checked_context(
+    context: Mapping[str, np.ndarray], n_trajectories: int
+) -> dict[str, np.ndarray]:
+    """Validated read-only float64 copies of the ``context`` arrays, each (n_trajectories, k)."""
+    if not isinstance(context, Mapping):
+        raise ValueError(f"Dataset.context must be a mapping of names to arrays, got {context!r}")
+    checked = {}
+    for name, values in context.items():
+        if not isinstance(name, str) or not name:
+            raise ValueError(f"Dataset.context names must be non-empty strings, got {name!r}")
+        array = np.array(values, dtype=np.float64)
+        if array.ndim != 2 or array.shape[0] != n_trajectories:
+            raise ValueError(
+                f"Dataset.context[{name!r}] must have shape (B, k) = ({n_trajectories}, k), "
+                f"got shape {array.shape}"
+            )
+        if not np.isfinite(array).all():
+            raise ValueError(f"Dataset.context[{name!r}] has NaN or infinite values")
+        checked[name] = _read_only(array)
+    return checked

@@ -11,7 +11,8 @@ The npz layout
     ``trajectories`` float (B, L, d); ``labels`` (B,) either integers indexing
     ``task_names`` or task names (str); ``task_names`` (K,) str, optional. Without
     ``task_names``, string labels name the tasks in order of first appearance and integer
-    labels ``0 .. K-1`` are named ``"0" .. "K-1"``.
+    labels ``0 .. K-1`` are named ``"0" .. "K-1"``. Optional ``context_<name>`` float
+    (B, k) arrays hold per-trajectory conditions (read by :func:`load_npz_context`).
 
 The csv layout
     A header ``trajectory,task,t,<coordinate columns>`` and one row per sample:
@@ -26,7 +27,7 @@ from __future__ import annotations
 
 import csv
 import os
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import NamedTuple
 
@@ -39,6 +40,8 @@ from .synthetic import DIGITS, synthetic_digits
 PathLike = str | os.PathLike[str]
 
 _CSV_FIXED_COLUMNS = ("trajectory", "task", "t")
+#: Prefix of the npz keys that hold a data set's context arrays.
+CONTEXT_PREFIX = "context_"
 
 
 class LabelledTrajectories(NamedTuple):
@@ -334,8 +337,34 @@ def load_npz(path: PathLike, normalize: NormalizeMode | None = None) -> Labelled
     return LabelledTrajectories(_normalized(trajectories, normalize), labels, names)
 
 
+def load_npz_context(path: PathLike) -> dict[str, np.ndarray]:
+    """The ``context_<name>`` arrays of an npz file, by ``name``.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The npz file.
+
+    Returns
+    -------
+    dict of str to ndarray
+        Each stored array (shape (B, k) as written by :func:`save_npz`); empty if there are
+        none. :class:`~cvae_dmp.data.Dataset` validates them.
+    """
+    with np.load(path, allow_pickle=False) as data:
+        return {
+            key[len(CONTEXT_PREFIX) :]: data[key]
+            for key in data.files
+            if key.startswith(CONTEXT_PREFIX)
+        }
+
+
 def save_npz(
-    path: PathLike, trajectories: np.ndarray, labels: np.ndarray, task_names: Sequence[str]
+    path: PathLike,
+    trajectories: np.ndarray,
+    labels: np.ndarray,
+    task_names: Sequence[str],
+    context: Mapping[str, np.ndarray] | None = None,
 ) -> None:
     """Write trajectories in the npz layout, with integer labels and ``task_names``.
 
@@ -349,13 +378,17 @@ def save_npz(
         Index into ``task_names`` of each trajectory.
     task_names : sequence of str, length K
         The tasks' names.
+    context : mapping of str to ndarray, optional
+        Per-trajectory arrays (B, k), stored as ``context_<name>``.
     """
+    extra = {f"{CONTEXT_PREFIX}{name}": np.asarray(v) for name, v in (context or {}).items()}
     with open(path, "wb") as file:
         np.savez(
             file,
             trajectories=np.asarray(trajectories),
             labels=np.asarray(labels, dtype=np.int64),
             task_names=np.array(list(task_names), dtype=str),
+            **extra,
         )
 
 

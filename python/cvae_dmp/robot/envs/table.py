@@ -13,6 +13,11 @@ free; the hand points down and the joints follow damped inverse kinematics, with
 The observation is laid out as in panda-gym: end-effector position and velocity, the finger
 width (where the gripper is free), then the cube's position, orientation (Euler angles),
 linear and angular velocity.
+
+The physics match panda-gym's: a 1 kg cube, lateral friction 0.5 (PyBullet's default) on
+the cube and the table, so 0.25 between them (Bullet multiplies the two), 1.0 on the
+fingers. :meth:`TableEnv.reset` restores the physics state saved when the scene was built
+(contacts and solver caches included), so an episode does not depend on what ran before.
 """
 
 from __future__ import annotations
@@ -29,6 +34,7 @@ from pybullet_utils.bullet_client import BulletClient
 __all__ = [
     "ACTION_SCALE",
     "CUBE_HALF",
+    "CUBE_MASS",
     "FINGER_DEPTH",
     "PickPlaceEnv",
     "PushEnv",
@@ -41,6 +47,10 @@ N_SUBSTEPS = 20
 ACTION_SCALE = 0.05
 CUBE_HALF = 0.02
 FINGER_DEPTH = 0.011  # the finger tips lie this far below the grasp target point
+CUBE_MASS = 1.0  # kg, as panda-gym's
+FRICTION = 0.5  # lateral friction of the cube and the table (PyBullet's default, panda-gym's)
+FINGER_FRICTION = 1.0
+MAX_STEPS = 50  # ticks per episode, every task (as panda-gym)
 _EE_LINK = 11
 _ARM = (0, 1, 2, 3, 4, 5, 6)
 _FINGERS = (9, 10)
@@ -63,8 +73,6 @@ class TableEnv(gym.Env):
         Success when ``|achieved_goal - desired_goal| < distance_threshold``.
     block_gripper : bool
         Keep the fingers closed and leave the gripper out of the action.
-    cube_mass, cube_friction : float
-        Mass (kg) and lateral friction of the cube (the table and fingers have 1.0).
     """
 
     metadata: ClassVar[dict[str, Any]] = {
@@ -77,8 +85,6 @@ class TableEnv(gym.Env):
         render_mode: str | None = None,
         distance_threshold: float = 0.05,
         block_gripper: bool = True,
-        cube_mass: float = 0.5,
-        cube_friction: float = 0.5,
     ) -> None:
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode: expected None or 'rgb_array', got {render_mode!r}")
@@ -91,17 +97,17 @@ class TableEnv(gym.Env):
         self.sim.setGravity(0.0, 0.0, -9.81)
         self.table = self.sim.loadURDF("plane.urdf")
         self.robot = self.sim.loadURDF("franka_panda/panda.urdf", _BASE, useFixedBase=True)
-        for body, link, friction in (
-            (self.table, -1, 1.0),
-            *((self.robot, f, 1.0) for f in _FINGERS),
-        ):
-            self.sim.changeDynamics(body, link, lateralFriction=friction, spinningFriction=0.001)
+        self.sim.changeDynamics(self.table, -1, lateralFriction=FRICTION)
+        for finger in _FINGERS:
+            self.sim.changeDynamics(
+                self.robot, finger, lateralFriction=FINGER_FRICTION, spinningFriction=0.001
+            )
         box = self.sim.createCollisionShape(pybullet.GEOM_BOX, halfExtents=[CUBE_HALF] * 3)
         look = self.sim.createVisualShape(
             pybullet.GEOM_BOX, halfExtents=[CUBE_HALF] * 3, rgbaColor=[0.1, 0.8, 0.1, 1.0]
         )
-        self.cube = self.sim.createMultiBody(cube_mass, box, look, [0.0, 0.0, CUBE_HALF])
-        self.sim.changeDynamics(self.cube, -1, lateralFriction=cube_friction)
+        self.cube = self.sim.createMultiBody(CUBE_MASS, box, look, [0.0, 0.0, CUBE_HALF])
+        self.sim.changeDynamics(self.cube, -1, lateralFriction=FRICTION)
         ghost = self.sim.createVisualShape(
             pybullet.GEOM_SPHERE, radius=0.015, rgbaColor=[0.9, 0.1, 0.1, 0.5]
         )
@@ -109,6 +115,7 @@ class TableEnv(gym.Env):
         n_action = 3 if self.block_gripper else 4
         self.action_space = spaces.Box(-1.0, 1.0, shape=(n_action,), dtype=np.float32)
         self.goal = np.zeros(3)
+        self._built = self.sim.saveState()
         obs = self._obs()
         self.observation_space = spaces.Dict(
             {
@@ -184,8 +191,10 @@ class TableEnv(gym.Env):
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
-        """Put the arm in its neutral pose and draw the cube and the goal (seeded)."""
+        """Restore the freshly built scene, put the arm in its neutral pose and draw the cube
+        and the goal (seeded)."""
         super().reset(seed=seed)
+        self.sim.restoreState(self._built)
         for joint, angle in zip(_ARM, _NEUTRAL, strict=True):
             self.sim.resetJointState(self.robot, joint, angle)
         for finger in _FINGERS:
@@ -336,32 +345,23 @@ class PushEnv(TableEnv):
 
 
 class PickPlaceEnv(TableEnv):
-    """Grasp the cube, lift it and place it on the goal.
+    """Grasp the cube and bring it to the goal, on the table or in the air.
 
-    The gripper is free (4-D action); the goal lies on the table at least 0.1 m from the
-    cube, so the cube has to be carried. Success: the cube within 0.05 m of the goal and
-    resting on the table (its centre within ``PLACE_TOLERANCE`` of the goal's height), so a
-    cube carried over the goal does not count.
+    The gripper is free (4-D action); the goal lies at least 0.1 m from the cube in the
+    plane, so the cube has to be carried. Its height is drawn as in PandaPickAndPlace-v3:
+    the cube centre on the table with probability ``P_TABLE``, else up to ``LIFT_RANGE``
+    above it, uniformly. Success, as there: the cube centre within 0.05 m of the goal.
     """
 
-    PLACE_TOLERANCE = 0.005
+    P_TABLE = 0.3
+    LIFT_RANGE = 0.2
 
     def __init__(self, render_mode: str | None = None) -> None:
         super().__init__(render_mode, distance_threshold=0.05, block_gripper=False)
 
     def _sample_scene(self) -> tuple[np.ndarray, np.ndarray]:
-        return self._cube_and_goal()
-
-    def is_success(self, achieved_goal: np.ndarray, desired_goal: np.ndarray) -> np.ndarray:
-        """Within ``distance_threshold`` of the goal and on the table.
-
-        Parameters
-        ----------
-        achieved_goal, desired_goal : ndarray, shape (3,) or (B, 3)
-
-        Returns
-        -------
-        ndarray of bool, shape () or (B,)
-        """
-        height = np.abs(np.asarray(achieved_goal)[..., 2] - np.asarray(desired_goal)[..., 2])
-        return super().is_success(achieved_goal, desired_goal) & (height < self.PLACE_TOLERANCE)
+        cube, goal = self._cube_and_goal()
+        lift = self.np_random.uniform(0.0, self.LIFT_RANGE)
+        if self.np_random.random() < self.P_TABLE:
+            lift = 0.0
+        return cube, goal + np.array([0.0, 0.0, lift])

@@ -1,0 +1,119 @@
+"""The interface between the planning code and an environment family.
+
+An :class:`Adapter` knows one family's environments (how to build them, their time
+limits), their observation layout (which it reads into named world-frame entries), their
+action (which it builds from an end-effector target and a gripper command) and their
+success flag. It holds no task control logic, so the teacher, the recorder and the
+executor work with every family through it.
+"""
+
+from __future__ import annotations
+
+import abc
+
+import gymnasium
+import numpy as np
+
+__all__ = ["ENTRIES", "Adapter", "displacement"]
+
+#: The entries of :meth:`Adapter.read`, with their sizes.
+ENTRIES: dict[str, int] = {"ee": 3, "gripper": 1, "object": 3, "goal": 3}
+
+
+class Adapter(abc.ABC):
+    """One environment family behind one interface.
+
+    Attributes
+    ----------
+    family : str
+        The family's name (``"table"``: ours, ``"panda"``: panda-gym).
+    """
+
+    family: str
+
+    @abc.abstractmethod
+    def tasks(self) -> tuple[str, ...]:
+        """The tasks of the family, e.g. ``("reach", "push", "pick_place")``."""
+
+    @abc.abstractmethod
+    def make(self, task: str, render: bool = False) -> gymnasium.Env:
+        """A new headless environment of ``task``.
+
+        Parameters
+        ----------
+        task : str
+            One of :meth:`tasks`.
+        render : bool
+            Whether ``render()`` should return ``rgb_array`` images.
+
+        Returns
+        -------
+        gymnasium.Env
+            With its time limit (:meth:`max_steps`).
+        """
+
+    @abc.abstractmethod
+    def max_steps(self, task: str) -> int:
+        """The steps limit of an episode of ``task``."""
+
+    @abc.abstractmethod
+    def read(self, obs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        """Named world-frame entries of an observation.
+
+        Parameters
+        ----------
+        obs : dict
+            An observation of an environment of this family.
+
+        Returns
+        -------
+        dict of str to ndarray (float64)
+            ``"ee"`` (3,) end-effector position (m); ``"gripper"`` (1,) measured opening in
+            [0, 1] (1 fully open, 0 closed); ``"object"`` (3,) the cube centre (for a task
+            without an object, the goal); ``"goal"`` (3,) the desired goal.
+        """
+
+    @abc.abstractmethod
+    def action(self, entries: dict[str, np.ndarray], target: np.ndarray, grip: float) -> np.ndarray:
+        """The action that moves the end effector towards ``target`` and sets the gripper.
+
+        Parameters
+        ----------
+        entries : dict of str to ndarray
+            The current :meth:`read` entries.
+        target : ndarray, shape (3,)
+            Wanted end-effector position (m).
+        grip : float
+            Gripper command in [0, 1]: 1 closes, 0 opens (ignored where the gripper is
+            blocked).
+
+        Returns
+        -------
+        ndarray of float32
+            The environment's action.
+        """
+
+    @abc.abstractmethod
+    def success(self, info: dict) -> bool:
+        """Whether the step (or reset) that returned ``info`` reached the goal."""
+
+
+def displacement(target: np.ndarray, ee: np.ndarray, scale: float) -> np.ndarray:
+    """The end-effector part of an action that moves ``ee`` towards ``target``.
+
+    Parameters
+    ----------
+    target, ee : ndarray, shape (3,)
+        Wanted and current end-effector positions (m).
+    scale : float
+        Metres per unit of the action (the family clips each component to [-1, 1]).
+
+    Returns
+    -------
+    ndarray of float64, shape (3,)
+        ``(target - ee) / scale``, divided by its norm where that exceeds 1, so that a long
+        move keeps its direction.
+    """
+    move = (np.asarray(target, dtype=np.float64) - np.asarray(ee, dtype=np.float64)) / scale
+    norm = float(np.linalg.norm(move))
+    return move / norm if norm > 1.0 else move

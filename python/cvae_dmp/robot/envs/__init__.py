@@ -1,0 +1,56 @@
+"""Our goal-conditioned PyBullet environments and their gymnasium registration.
+
+========================  =============================================  ===========
+id                        task                                           steps limit
+========================  =============================================  ===========
+``cvae_dmp/Reach-v0``     touch the top of the cube (within 0.02 m)      50
+``cvae_dmp/Push-v0``      push the cube to a goal (within 0.05 m)        50
+``cvae_dmp/PickPlace-v0`` bring the cube to a goal, maybe in the air     50
+========================  =============================================  ===========
+
+``gymnasium.make("cvae_dmp/Push-v0")`` builds one once this package is imported.
+"""
+
+from __future__ import annotations
+
+import gymnasium
+
+from cvae_dmp.robot.envs.table import (
+    ACTION_SCALE,
+    CUBE_HALF,
+    CUBE_MASS,
+    FINGER_DEPTH,
+    MAX_STEPS,
+    N_SUBSTEPS,
+    TIMESTEP,
+    PickPlaceEnv,
+    PushEnv,
+    ReachEnv,
+    TableEnv,
+)
+
+__all__ = [
+    "ACTION_SCALE",
+    "CUBE_HALF",
+    "CUBE_MASS",
+    "ENV_IDS",
+    "FINGER_DEPTH",
+    "MAX_STEPS",
+    "N_SUBSTEPS",
+    "TIMESTEP",
+    "PickPlaceEnv",
+    "PushEnv",
+    "ReachEnv",
+    "TableEnv",
+]
+
+#: Task name -> (gymnasium id, class, steps limit).
+ENV_IDS: dict[str, tuple[str, type[TableEnv], int]] = {
+    "reach": ("cvae_dmp/Reach-v0", ReachEnv, MAX_STEPS),
+    "push": ("cvae_dmp/Push-v0", PushEnv, MAX_STEPS),
+    "pick_place": ("cvae_dmp/PickPlace-v0", PickPlaceEnv, MAX_STEPS),
+}
+
+for _id, _cls, _limit in ENV_IDS.values():
+    if _id not in gymnasium.registry:
+        gymnasium.register(_id, entry_point=_cls, max_episode_steps=_limit)
