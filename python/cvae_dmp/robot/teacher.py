@@ -1,0 +1,219 @@
+"""The scripted, model-free demonstrator: one expert per task, in world coordinates.
+
+:func:`teacher_policy` returns a fresh callable per episode. It maps the adapter's entries
+(``ee``, ``gripper``, ``object``, ``goal``; see :meth:`~cvae_dmp.robot.adapters.Adapter.read`)
+to an end-effector target (3,) and a gripper command in [0, 1] (1 closes); the adapter turns
+them into the environment's action. It is the source of the demonstrations
+(:mod:`cvae_dmp.robot.demos`) and the ``scripted`` baseline.
+
+reach
+    Straight to the goal, from above where the goal lies on an object (the height above the
+    goal shrinks with the distance left in the plane).
+push
+    Above a point behind the cube on the cube-to-goal line, down to push height, then push
+    through the cube towards the goal, steering back onto the line; a pusher that drifted
+    off the line or got ahead of the cube lifts and starts again.
+pick_place
+    Above the cube with open fingers, down, close, lift, carry the cube to the goal (on the
+    table or in the air) and hold it there; a cube that slipped out is picked again.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = ["TASKS", "Geometry", "Policy", "teacher_policy"]
+
+#: A policy: the adapter's entries -> (end-effector target (3,), grip in [0, 1]).
+Policy = Callable[[dict[str, np.ndarray]], tuple[np.ndarray, float]]
+
+
+@dataclass(frozen=True)
+class Geometry:
+    """The teacher's distances (m): a 4 cm cube on a table at ``z = 0``, a Panda hand.
+
+    Attributes
+    ----------
+    hover : float
+        Height of the end effector over the cube centre while moving above it.
+    funnel, rise : float
+        Moving to a point on or near an object the end effector stays ``funnel`` times the
+        plane distance left, at most ``rise``, above it (so it does not hit the object).
+    descent : float
+        Push: largest drop of the target per tick when going down to push height.
+    contact : float
+        Push: cube centre to end effector in contact (half the cube plus half the fingers).
+    standoff : float
+        Push: extra distance behind the cube of the point where the push starts.
+    push_height : float
+        Push: end-effector height over the cube centre while pushing.
+    push_lead : float
+        Push: how far ahead of the contact point the pusher is sent each tick.
+    steer : float
+        Push: the pusher's lateral offset from the cube-to-goal line is sent this much
+        farther out (the cube, pushed off centre, turns back towards the line).
+    off_line : float
+        Push: lateral distance from the line (or lead over the cube) that restarts the push.
+    base, reach : float
+        The robot base in the plane and the plane distance from it up to which the hand,
+        pointing down, reaches push height; the push start is moved within it.
+    aligned : float
+        Distance in the plane within which the end effector counts as above its point.
+    lift : float
+        Pick and place: height of the cube centre over its start while it is carried
+        (half of it is reached before the cube moves in the plane).
+    grasp_ticks : int
+        Pick and place: ticks the fingers are given to close.
+    lost : float
+        Pick and place: distance from the end effector beyond which the cube was dropped.
+    """
+
+    hover: float = 0.06
+    funnel: float = 0.5
+    rise: float = 0.1
+    descent: float = 0.03
+    contact: float = 0.035
+    standoff: float = 0.015
+    push_height: float = 0.01
+    push_lead: float = 0.02
+    steer: float = 0.75
+    off_line: float = 0.02
+    base: tuple[float, float] = (-0.6, 0.0)
+    reach: float = 0.79
+    aligned: float = 0.01
+    lift: float = 0.04
+    grasp_ticks: int = 2
+    lost: float = 0.03
+
+
+def _funnel(ee: np.ndarray, point: np.ndarray, geometry: Geometry) -> float:
+    """Height to keep over a target ``point`` (3,), from the plane distance left to it."""
+    left = float(np.linalg.norm(point[:2] - ee[:2]))
+    return min(geometry.funnel * left, geometry.rise)
+
+
+def _reach(geometry: Geometry) -> Policy:
+    def policy(entries: dict[str, np.ndarray]) -> tuple[np.ndarray, float]:
+        goal = entries["goal"]
+        on_object = not np.allclose(entries["object"], goal)
+        height = _funnel(entries["ee"], goal, geometry) if on_object else 0.0
+        return goal + np.array([0.0, 0.0, height]), 0.0
+
+    return policy
+
+
+def _push(geometry: Geometry) -> Policy:
+    phase = "above"
+
+    def policy(entries: dict[str, np.ndarray]) -> tuple[np.ndarray, float]:
+        nonlocal phase
+        ee, cube, goal = entries["ee"], entries["object"], entries["goal"]
+        line = goal[:2] - cube[:2]
+        direction = line / max(float(np.linalg.norm(line)), 1e-9)
+        normal = np.array([-direction[1], direction[0]])
+        behind = _within_reach(
+            cube[:2] - (geometry.contact + geometry.standoff) * direction, geometry
+        )
+        offset = ee[:2] - cube[:2]
+        along, lateral = float(offset @ direction), float(offset @ normal)
+        low = cube[2] + geometry.push_height
+        high = cube[2] + geometry.hover
+        if phase == "push" and (
+            abs(lateral) > geometry.off_line or along > -geometry.contact + geometry.off_line
+        ):
+            phase = "lift"
+        if phase == "lift":
+            if ee[2] > high - geometry.aligned:
+                phase = "above"
+            return np.append(ee[:2], high), 0.0
+        if phase == "above":
+            if np.linalg.norm(ee[:2] - behind) < geometry.aligned:
+                phase = "down"
+            return np.append(behind, high + _funnel(ee, behind, geometry)), 0.0
+        if phase == "down":
+            if ee[2] < low + geometry.aligned:
+                phase = "push"
+            return np.append(behind, max(low, ee[2] - geometry.descent)), 0.0
+        # pushing off centre on the side the cube drifted to turns it back onto the line
+        ahead = cube[:2] + (geometry.push_lead - geometry.contact) * direction
+        return np.append(ahead + geometry.steer * lateral * normal, low), 0.0
+
+    return policy
+
+
+def _within_reach(xy: np.ndarray, geometry: Geometry) -> np.ndarray:
+    """The plane point ``xy`` (2,) moved towards the robot base to within its reach."""
+    base = np.asarray(geometry.base)
+    distance = float(np.linalg.norm(xy - base))
+    return xy if distance <= geometry.reach else base + (xy - base) * (geometry.reach / distance)
+
+
+def _pick_place(geometry: Geometry) -> Policy:
+    phase, ticks, floor = "above", 0, 0.0
+
+    def policy(entries: dict[str, np.ndarray]) -> tuple[np.ndarray, float]:
+        nonlocal phase, ticks, floor
+        ee, cube, goal = entries["ee"], entries["object"], entries["goal"]
+        if phase in ("lift", "carry") and np.linalg.norm(ee - cube) > geometry.lost:
+            phase = "above"
+        if phase == "above":
+            if np.linalg.norm(ee[:2] - cube[:2]) < geometry.aligned:
+                phase = "down"
+            return cube + np.array([0.0, 0.0, geometry.hover]), 0.0
+        if phase == "down":
+            if ee[2] < cube[2] + geometry.aligned / 2:
+                phase, ticks, floor = "close", 0, float(cube[2])
+            return cube.copy(), 0.0
+        if phase == "close":
+            ticks += 1
+            if ticks >= geometry.grasp_ticks:
+                phase = "lift"
+            return cube.copy(), 1.0
+        held = ee - cube
+        safe = floor + geometry.lift
+        if phase == "lift":  # up first: a cube dragged over the table slips out
+            if cube[2] > floor + geometry.lift / 2:
+                phase = "carry"
+            return np.append(ee[:2], safe + held[2]), 1.0
+        far = np.linalg.norm(goal[:2] - cube[:2]) > 2 * geometry.aligned
+        height = max(goal[2], safe) if far else goal[2]
+        return np.append(goal[:2], height) + held, 1.0
+
+    return policy
+
+
+#: task -> the policy factory.
+TASKS: dict[str, Callable[[Geometry], Policy]] = {
+    "reach": _reach,
+    "push": _push,
+    "pick_place": _pick_place,
+}
+
+
+def teacher_policy(task: str, geometry: Geometry | None = None) -> Policy:
+    """A fresh scripted expert for one episode of ``task``.
+
+    Parameters
+    ----------
+    task : {"reach", "push", "pick_place"}
+    geometry : Geometry, optional
+        The distances it works with (the default fits both our and panda-gym's scenes).
+
+    Returns
+    -------
+    Policy
+        ``policy(entries) -> (target, grip)``: ``target`` (3,) the wanted end-effector
+        position (m), ``grip`` in [0, 1] (1 closes the fingers). It keeps its phase, so use
+        one per episode.
+
+    Raises
+    ------
+    ValueError
+        For an unknown task.
+    """
+    if task not in TASKS:
+        raise ValueError(f"task: expected one of {list(TASKS)}, got {task!r}")
+    return TASKS[task](Geometry() if geometry is None else geometry)
