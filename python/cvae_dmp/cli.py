@@ -23,6 +23,7 @@ from cvae_dmp.evaluation import BASELINES, evaluate, make_baselines, task_names,
 from cvae_dmp.evaluation.figures import write_figures
 from cvae_dmp.evaluation.protocol import markdown
 from cvae_dmp.model import CVAEDMP, ModelConfig, Trajectories
+from cvae_dmp.robot.cli import add_demos_parser as add_demos
 from cvae_dmp.robot.cli import add_parser as add_robot
 
 __all__ = ["FORMATS", "PAPER_TASKS", "build_parser", "load_dataset", "main", "table"]
@@ -353,6 +354,7 @@ COMMANDS: tuple[Callable[[argparse._SubParsersAction], None], ...] = (
     add_plot,
     add_demo,
     add_robot,
+    add_demos,
 )
 
 

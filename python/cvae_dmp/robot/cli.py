@@ -1,15 +1,18 @@
-"""The ``cvae-dmp robot`` subcommand: seeded robot episodes with the CVAE-DMP planner."""
+"""The robot subcommands: ``cvae-dmp robot`` (seeded episodes with the CVAE-DMP planner)
+and ``cvae-dmp demos`` (expert demonstrations recorded into an npz data set)."""
 
 from __future__ import annotations
 
 import argparse
 import json
+import sys
+import warnings
 from pathlib import Path
 
 from cvae_dmp.model import CVAEDMP
 from cvae_dmp.robot.runner import ENVS, run_episodes, train_model
 
-__all__ = ["add_parser", "run"]
+__all__ = ["add_demos_parser", "add_parser", "run", "run_demos"]
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
@@ -68,3 +71,70 @@ def run(args: argparse.Namespace) -> dict:
     summary = {key: result[key] for key in ("env", "success_rate", "mean_steps", "final_error")}
     print(json.dumps({**summary, "episodes": len(result["episodes"])}))
     return result
+
+
+def add_demos_parser(subparsers: argparse._SubParsersAction) -> None:
+    """Register ``demos`` on the ``cvae-dmp`` subparsers.
+
+    Parameters
+    ----------
+    subparsers : argparse._SubParsersAction
+        From ``ArgumentParser.add_subparsers()``; the parser's ``run`` default is
+        :func:`run_demos`.
+    """
+    from cvae_dmp.robot.adapters import ENV_NAMES
+    from cvae_dmp.robot.demos import DEFAULT_PER_TASK
+
+    parser = subparsers.add_parser(
+        "demos",
+        help="record scripted expert demonstrations (x, y, z, grip) into an npz data set",
+        description="Run the scripted teacher on seeded episodes and save the successful "
+        "ones, resampled, with their context (object, goal, steps); readable by "
+        "`cvae-dmp train --format npz`.",
+    )
+    parser.add_argument(
+        "--env",
+        action="append",
+        required=True,
+        help=f"environment (repeat for several): {', '.join(ENV_NAMES)}",
+    )
+    parser.add_argument(
+        "--per-task",
+        type=int,
+        default=DEFAULT_PER_TASK,
+        help="successful demonstrations per environment",
+    )
+    parser.add_argument("--seed", type=int, default=5000, help="seed of the first episode")
+    parser.add_argument("--steps", type=int, default=100, help="samples per demonstration")
+    parser.add_argument("--out", required=True, help="the .npz file to write")
+    parser.set_defaults(run=run_demos)
+
+
+def run_demos(args: argparse.Namespace) -> None:
+    """Record the demonstrations of parsed ``demos`` arguments and write them.
+
+    Raises
+    ------
+    ValueError
+        For an unknown env name, two envs of one task, an ``--out`` without ``.npz`` or
+        when no episode succeeds (nothing is written).
+    """
+    from cvae_dmp.robot.adapters import resolve
+    from cvae_dmp.robot.demos import record_many
+
+    for name in args.env:
+        resolve(name)
+    out = Path(args.out)
+    if out.suffix != ".npz":
+        raise ValueError(f"--out {args.out}: expected a .npz file")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        dataset = record_many(args.env, args.per_task, args.seed, args.steps, progress=True)
+    for warning in caught:
+        print(f"cvae-dmp demos: {warning.message}", file=sys.stderr)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    dataset.to_npz(out)
+    counts = ", ".join(
+        f"{name} {int((dataset.labels == k).sum())}" for k, name in enumerate(dataset.task_names)
+    )
+    print(f"recorded {len(dataset)} demonstrations ({counts}) to {out}")

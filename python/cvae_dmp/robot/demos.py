@@ -1,0 +1,207 @@
+"""The recorder: an environment and an expert policy make a :class:`~cvae_dmp.data.Dataset`.
+
+Each episode runs the expert (by default the scripted :func:`~cvae_dmp.robot.teacher.
+teacher_policy`) in closed loop through the environment's adapter. Per tick it records the
+end-effector position observed (the reset observation first, then the one after each step)
+and the gripper command in [0, 1] (1 closes) issued from it; the last sample, the state at
+success, keeps the last command. The ``(x, y, z, grip)`` path is resampled in time to
+``n_steps`` samples (linear interpolation over the tick index). Failed episodes are
+skipped. Each demonstration keeps its context: the ``object`` and ``goal`` positions of
+the reset observation and ``steps``, the number of ticks it took.
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Callable, Sequence
+
+import gymnasium
+import numpy as np
+from tqdm.auto import tqdm
+
+from cvae_dmp.data import Dataset, resample
+from cvae_dmp.robot.adapters import Adapter, resolve
+from cvae_dmp.robot.teacher import Policy, teacher_policy
+
+__all__ = ["CONTEXT", "DEFAULT_PER_TASK", "record", "record_many", "run_episode"]
+
+#: Demonstrations per task when ``per_task`` is None.
+DEFAULT_PER_TASK = 10
+#: The context entries stored per demonstration, with their sizes.
+CONTEXT: dict[str, int] = {"object": 3, "goal": 3, "steps": 1}
+
+
+def run_episode(
+    adapter: Adapter, task: str, env: gymnasium.Env, policy: Policy, seed: int
+) -> tuple[np.ndarray, dict[str, np.ndarray], bool]:
+    """One closed-loop episode of ``policy`` in ``env``, reset with ``seed``.
+
+    Parameters
+    ----------
+    adapter : Adapter
+    task : str
+        The task of ``env`` (its steps limit ends the episode).
+    env : gymnasium.Env
+        Made by ``adapter.make(task)``.
+    policy : Policy
+        A fresh policy: entries -> (end-effector target (3,), grip in [0, 1]).
+    seed : int
+
+    Returns
+    -------
+    path : ndarray, shape (T + 1, 4)
+        ``(x, y, z, grip)`` per tick: the observed end effector (reset first) and the grip
+        commanded from it (the last sample repeats the last command).
+    context : dict of str to ndarray
+        ``object`` (3,) and ``goal`` (3,) of the reset observation, ``steps`` (1,) = T.
+    success : bool
+    """
+    obs, info = env.reset(seed=seed)
+    entries = adapter.read(obs)
+    context = {"object": entries["object"], "goal": entries["goal"]}
+    positions, grips = [entries["ee"]], []
+    success, limit = adapter.success(info), adapter.max_steps(task)
+    while not success and len(grips) < limit:
+        target, grip = policy(entries)
+        grips.append(float(np.clip(grip, 0.0, 1.0)))
+        obs, _, terminated, truncated, info = env.step(adapter.action(entries, target, grip))
+        entries = adapter.read(obs)
+        positions.append(entries["ee"])
+        success = adapter.success(info)
+        if terminated or truncated:
+            break
+    grips.append(grips[-1] if grips else 0.0)
+    path = np.column_stack([np.array(positions), np.array(grips)])
+    context["steps"] = np.array([float(len(positions) - 1)])
+    return path, context, success
+
+
+def record(
+    env_name: str,
+    per_task: int | None,
+    seed: int,
+    n_steps: int = 100,
+    policy: Callable[[str], Policy] | None = None,
+    progress: bool = False,
+) -> Dataset:
+    """Successful expert demonstrations of one environment.
+
+    Episodes run on seeds ``seed, seed + 1, ...`` until ``per_task`` have succeeded, at
+    most ``2 * per_task + 10`` of them; failures are skipped with a warning that counts
+    them.
+
+    Parameters
+    ----------
+    env_name : str
+        An env name of :func:`cvae_dmp.robot.adapters.resolve` (``"push"``,
+        ``"panda-pick-place"``, ...).
+    per_task : int or None
+        Demonstrations wanted (:data:`DEFAULT_PER_TASK` for None), at least 1.
+    seed : int
+        The first episode's seed.
+    n_steps : int
+        Samples per demonstration (L), at least 2.
+    policy : callable, optional
+        ``policy(task)`` returns a fresh expert for one episode; by default
+        :func:`~cvae_dmp.robot.teacher.teacher_policy`.
+    progress : bool
+        Show a progress bar.
+
+    Returns
+    -------
+    Dataset
+        ``trajectories`` (B, n_steps, 4) of ``(x, y, z, grip)`` in metres and [0, 1],
+        one task named by the env's task (``"reach"``, ``"push"``, ``"pick_place"``),
+        ``context`` ``object`` (B, 3), ``goal`` (B, 3), ``steps`` (B, 1).
+        B = ``per_task`` unless the tries ran out (then fewer, with a warning).
+
+    Raises
+    ------
+    ValueError
+        For an unknown env name, ``per_task < 1``, ``n_steps < 2``, or if no episode
+        succeeds.
+    """
+    adapter, task = resolve(env_name)
+    wanted = DEFAULT_PER_TASK if per_task is None else int(per_task)
+    if wanted < 1:
+        raise ValueError(f"per_task: expected >= 1, got {per_task}")
+    if n_steps < 2:
+        raise ValueError(f"n_steps: expected >= 2, got {n_steps}")
+    make_policy = teacher_policy if policy is None else policy
+    tries = 2 * wanted + 10
+    paths, contexts, failed = [], [], []
+    env = adapter.make(task)
+    bar = tqdm(total=wanted, desc=f"demos {env_name}", disable=not progress, leave=False)
+    try:
+        for episode_seed in range(seed, seed + tries):
+            if len(paths) == wanted:
+                break
+            path, context, success = run_episode(
+                adapter, task, env, make_policy(task), episode_seed
+            )
+            if not success:
+                failed.append(episode_seed)
+                continue
+            paths.append(resample(path, n_steps, by="index"))
+            contexts.append(context)
+            bar.update()
+    finally:
+        bar.close()
+        env.close()
+    if not paths:
+        raise ValueError(
+            f"{env_name}: no successful episode on seeds {seed}..{seed + tries - 1}: "
+            "nothing to record"
+        )
+    if failed:
+        warnings.warn(
+            f"{env_name}: skipped {len(failed)} failed episodes (seeds {failed}); "
+            f"recorded {len(paths)} of {wanted}",
+            stacklevel=2,
+        )
+    context = {name: np.stack([c[name] for c in contexts]) for name in CONTEXT}
+    return Dataset(np.stack(paths), np.zeros(len(paths), dtype=np.int64), (task,), context)
+
+
+def record_many(
+    env_names: Sequence[str],
+    per_task: int | None,
+    seed: int,
+    n_steps: int = 100,
+    policy: Callable[[str], Policy] | None = None,
+    progress: bool = False,
+) -> Dataset:
+    """Demonstrations of several environments in one data set, one task per environment.
+
+    Parameters
+    ----------
+    env_names : sequence of str
+        Env names whose tasks differ (e.g. ``["reach", "push", "pick_place"]`` or
+        ``["panda-reach", "panda-push"]``); each is recorded by :func:`record` from
+        ``seed``.
+    per_task, seed, n_steps, policy, progress
+        As for :func:`record`.
+
+    Returns
+    -------
+    Dataset
+        The demonstrations in the order of ``env_names``, tasks named by task
+        (``"reach"``, ``"push"``, ``"pick_place"``), with their context.
+
+    Raises
+    ------
+    ValueError
+        For no env names, an unknown one, two of the same task, or as :func:`record`.
+    """
+    if isinstance(env_names, str) or not env_names:
+        raise ValueError(f"env_names: expected a non-empty sequence of names, got {env_names!r}")
+    tasks = [resolve(name)[1] for name in env_names]
+    if len(set(tasks)) != len(tasks):
+        raise ValueError(f"env_names: {list(env_names)} repeat a task ({tasks})")
+    parts = [record(name, per_task, seed, n_steps, policy, progress) for name in env_names]
+    return Dataset(
+        np.concatenate([part.trajectories for part in parts]),
+        np.concatenate([np.full(len(part), k, dtype=np.int64) for k, part in enumerate(parts)]),
+        tuple(tasks),
+        {name: np.concatenate([part.context[name] for part in parts]) for name in CONTEXT},
+    )
