@@ -88,6 +88,13 @@ class CVAEDMP:
     dmp : DMPConfig, optional
         The dynamical system; by default ``DMPConfig(n_dims=d, n_steps=L)`` of the data
         (the similarity frame on the first ``min(d, 3)`` dimensions).
+
+    Attributes
+    ----------
+    demonstrations : Dataset or None
+        The training data set (with its context), kept and saved with the model: the robot
+        layer learns the geometry of its tasks from it, and the single-demo baseline replays
+        its demonstrations.
     """
 
     def __init__(self, config: ModelConfig | None = None, dmp: DMPConfig | None = None) -> None:
@@ -98,6 +105,7 @@ class CVAEDMP:
         self.force_mean: torch.Tensor | None = None
         self.force_std: torch.Tensor | None = None
         self.task_scale: torch.Tensor | None = None
+        self.demonstrations: Dataset | None = None
         self._generator = torch.Generator().manual_seed(self.config.seed)
         self._response: torch.Tensor | None = None
 
@@ -144,6 +152,7 @@ class CVAEDMP:
         canonical = to_canonical(y, y[:, 0], y[:, -1], dmp)
         force = self._targets(canonical, dmp)
         self.dmp, self.task_names = dmp, dataset.task_names
+        self.demonstrations = dataset
         self.force_mean = force.mean(0).float()
         spread = force.std(0)
         self.force_std = torch.clamp(spread, min=1e-6 * float(spread.max()) + 1e-12).float()
@@ -537,6 +546,7 @@ class CVAEDMP:
                 "force_mean": self.force_mean,
                 "force_std": self.force_std,
                 "task_scale": self.task_scale,
+                "demonstrations": _demonstrations_content(self.demonstrations),
             },
         )
 
@@ -577,6 +587,7 @@ class CVAEDMP:
             model.network.load_state_dict(content["state_dict"])
             model.force_mean, model.force_std = content["force_mean"], content["force_std"]
             model.task_scale = content["task_scale"]
+            model.demonstrations = _demonstrations_of(content.get("demonstrations"))
         except (KeyError, TypeError, ValueError, RuntimeError) as err:
             raise io.ModelFileError(
                 f"{os.fspath(path)}: inconsistent model content ({err})"
@@ -593,9 +604,34 @@ class CVAEDMP:
         CVAEDMP
         """
         other = type(self)(replace(self.config, **changes), self.dmp)
-        for name in ("task_names", "network", "force_mean", "force_std", "task_scale"):
+        names = ("task_names", "network", "force_mean", "force_std", "task_scale", "demonstrations")
+        for name in names:
             setattr(other, name, getattr(self, name))
         return other
+
+
+def _demonstrations_content(dataset: Dataset | None) -> dict[str, object] | None:
+    """The training demonstrations as plain tensors and lists, for the model file."""
+    if dataset is None:
+        return None
+    return {
+        "trajectories": torch.from_numpy(np.array(dataset.trajectories)),
+        "labels": torch.from_numpy(np.array(dataset.labels)),
+        "task_names": list(dataset.task_names),
+        "context": {k: torch.from_numpy(np.array(v)) for k, v in dataset.context.items()},
+    }
+
+
+def _demonstrations_of(content: dict[str, object] | None) -> Dataset | None:
+    """The inverse of :func:`_demonstrations_content` (files before it have none)."""
+    if content is None:
+        return None
+    return Dataset(
+        content["trajectories"].numpy(),
+        content["labels"].numpy(),
+        tuple(content["task_names"]),
+        {k: v.numpy() for k, v in content["context"].items()},
+    )
 
 
 def _concatenate(parts: Sequence[Trajectories]) -> Trajectories:

@@ -28,7 +28,15 @@ __all__ = ["CONTEXT", "DEFAULT_PER_TASK", "record", "record_many", "run_episode"
 #: Demonstrations per task when ``per_task`` is None.
 DEFAULT_PER_TASK = 10
 #: The context entries stored per demonstration, with their sizes.
-CONTEXT: dict[str, int] = {"object": 3, "goal": 3, "steps": 1}
+CONTEXT: dict[str, int] = {
+    "object": 3,
+    "goal": 3,
+    "object_moves": 1,
+    "grip_changes": 1,
+    "steps": 1,
+}
+#: The object counts as moved once it is this far (m) from where it was at reset.
+MOVED = 0.005
 
 
 def run_episode(
@@ -53,13 +61,17 @@ def run_episode(
         ``(x, y, z, grip)`` per tick: the observed end effector (reset first) and the grip
         commanded from it (the last sample repeats the last command).
     context : dict of str to ndarray
-        ``object`` (3,) and ``goal`` (3,) of the reset observation, ``steps`` (1,) = T.
+        ``object`` (3,) and ``goal`` (3,) of the reset observation, ``object_moves`` (1,) the
+        fraction of the episode at which the object started to move (the tick before it was
+        first seen :data:`MOVED` away from its start; 1 if it never moved: the moment of the
+        contact of a push or the lift of a grasp), ``grip_changes`` (1,) the fraction of the tick
+        before the gripper command first changed (1 if never), ``steps`` (1,) = T.
     success : bool
     """
     obs, info = env.reset(seed=seed)
     entries = adapter.read(obs)
     context = {"object": entries["object"], "goal": entries["goal"]}
-    positions, grips = [entries["ee"]], []
+    positions, grips, objects = [entries["ee"]], [], [entries["object"]]
     success, limit = adapter.success(info), adapter.max_steps(task)
     while not success and len(grips) < limit:
         target, grip = policy(entries)
@@ -67,12 +79,19 @@ def run_episode(
         obs, _, terminated, truncated, info = env.step(adapter.action(entries, target, grip))
         entries = adapter.read(obs)
         positions.append(entries["ee"])
+        objects.append(entries["object"])
         success = adapter.success(info)
         if terminated or truncated:
             break
     grips.append(grips[-1] if grips else 0.0)
     path = np.column_stack([np.array(positions), np.array(grips)])
-    context["steps"] = np.array([float(len(positions) - 1)])
+    ticks = len(positions) - 1
+    moved = np.flatnonzero(np.linalg.norm(np.array(objects) - objects[0], axis=1) > MOVED)
+    context["object_moves"] = np.array([(moved[0] - 1) / max(ticks, 1) if moved.size else 1.0])
+    changed = np.flatnonzero(np.array(grips) != grips[0])
+    change = (changed[0] - 1) / max(ticks, 1) if changed.size else 1.0
+    context["grip_changes"] = np.array([max(change, 0.0)])
+    context["steps"] = np.array([float(ticks)])
     return path, context, success
 
 

@@ -1,0 +1,102 @@
+"""The one executor: track a chain of planned ``(x, y, z, grip)`` strokes in closed loop.
+
+Each stroke becomes a DMP whose force reproduces it exactly (its inverse dynamics, in world
+axes). Every control tick the executor reads the observation, moves the DMP's goal to where
+the skill says the stroke ends in the scene as it is now (its anchor entry plus the learned
+offset), and advances the DMP state with :func:`cvae_dmp.step` at the demonstrations' pace,
+so an anchor that moves bends the rest of the motion instead of being missed. The hand is
+sent to the DMP position; the gripper is closed where the grip dimension is above one half
+and open elsewhere (the demonstrators command open or closed). The phase waits while the
+arm lags behind the DMP by more than :attr:`Executor.lag`, at most :attr:`Executor.patience`
+ticks in a row. A stroke played to its end hands its state on to the next; after the last
+the hand holds the (moving) goal. Nothing here depends on the task or the environment
+family.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from cvae_dmp.dynamics import DMPConfig, inverse_dynamics, step
+from cvae_dmp.robot.skills import Entries, Skill, scene_frame
+
+__all__ = ["Executor"]
+
+
+class Executor:
+    """Closed-loop tracking of one episode's strokes.
+
+    Parameters
+    ----------
+    strokes : sequence of ndarray, shape (L, 4)
+        The planned world strokes of the episode, in order (x, y, z in metres, grip).
+    skill : Skill
+        Where each stroke's goal lies in a scene, and the pace (ticks per stroke).
+    scene : mapping of str to ndarray
+        The observation entries at planning time (they fix the spec's frame).
+    lag : float
+        The phase waits while the hand is farther than this from the DMP position (m).
+    patience : int
+        Ticks in a row the phase waits at most.
+    """
+
+    def __init__(
+        self,
+        strokes: Sequence[np.ndarray],
+        skill: Skill,
+        scene: Entries,
+        lag: float = 0.02,
+        patience: int = 3,
+    ) -> None:
+        strokes = [np.asarray(s, dtype=np.float64) for s in strokes]
+        if len(strokes) != len(skill.names):
+            raise ValueError(f"strokes: expected {len(skill.names)}, got {len(strokes)}")
+        self.skill = skill
+        self.frame = scene_frame(scene, skill.spec)
+        self.config = DMPConfig(n_dims=4, n_steps=strokes[0].shape[0], scaling="none")
+        self.forces = [inverse_dynamics(s, self.config) for s in strokes]
+        self.offsets = [s[-1] - skill.goal(j, scene, self.frame) for j, s in enumerate(strokes)]
+        self.lag, self.patience = float(lag), int(patience)
+        self.stroke = 0
+        self.y, self.z = strokes[0][0].copy(), np.zeros(4)
+        self.k, self.clock, self.waited = 0, 0.0, 0
+        self.path: list[np.ndarray] = []
+
+    @property
+    def last(self) -> int:
+        """Index of the last sample of a stroke."""
+        return self.config.n_steps - 1
+
+    @property
+    def done(self) -> bool:
+        """Whether every stroke has been played."""
+        return self.stroke == len(self.forces) - 1 and self.k >= self.last
+
+    def __call__(self, entries: Entries) -> tuple[np.ndarray, float]:
+        """The end-effector target (3,) and grip command (0 open, 1 closed) for this tick.
+
+        Parameters
+        ----------
+        entries : mapping of str to ndarray
+            The current observation entries (``ee`` and those of the skill's spec).
+        """
+        ee = np.asarray(entries["ee"], dtype=np.float64)
+        self.path.append(ee.copy())
+        if self.k >= self.last and not self.done:
+            self.stroke, self.k, self.clock = self.stroke + 1, 0, 0.0
+        goal = self.skill.goal(self.stroke, entries, self.frame) + self.offsets[self.stroke]
+        lagging = np.linalg.norm(ee - self.y[:3]) > self.lag and self.waited < self.patience
+        self.waited = self.waited + 1 if lagging else 0
+        if not self.done and not lagging:
+            rate = self.last / max(float(self.skill.ticks[self.stroke]), 1.0)
+            self.clock = min(self.clock + rate, float(self.last))
+            advance = int(self.clock) - self.k
+            if advance > 0:
+                self.y, self.z, k = step(
+                    self.y, self.z, self.k, self.forces[self.stroke], goal, self.config, advance
+                )
+                self.k = int(k)
+        target = goal if self.done else self.y
+        return target[:3].copy(), float(target[3] > 0.5)

@@ -1,0 +1,311 @@
+"""Skills: a task spec, the strokes its demonstrations show, and the strokes it plans.
+
+:func:`split_strokes` cuts each recorded demonstration (``(x, y, z, grip)`` with the context
+of :mod:`cvae_dmp.robot.demos`) into its strokes, at the events of its spec's waypoints
+(an entry starts to move, the gripper command changes), and resamples each to the demonstration's length: one data set of strokes
+named ``task:0``, ``task:1`` (``task`` alone for a single stroke), which the CVAE-DMP learns
+as its tasks. In the frame of its own start and goal every stroke of a task has the same
+shape across scenes (lift, travel, descend; push along a line; carry), which is what a DMP
+transfers to a new start and goal.
+
+:class:`Skill` learns from such strokes where each one ends relative to its anchor entry
+(in the spec's frame: the world axes, or the horizontal direction between two entries, so the
+offsets carry over to any scene), with which grip, and how many control ticks it takes.
+:func:`plan_strokes` turns a batch of scenes into the chain of world strokes, by one method
+of the ablation:
+
+``model``
+    The CVAE-DMP generates each stroke (its mean latent) for the stroke's start and goal.
+``single-demo``
+    The strokes of the demonstration whose scene is nearest, as DMPs mapped onto the new
+    starts and goals.
+``zero-force``
+    The plain attractor from each start to its goal (the DMP with its force set to 0).
+``straight-line``
+    The straight line from each start to its goal at constant speed.
+
+Every method shares the strokes' starts, goals, grips and pace: only their shape differs.
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from cvae_dmp.data import Dataset
+from cvae_dmp.dynamics import DMPConfig, fit_weights, forcing, rollout
+from cvae_dmp.model import CVAEDMP
+from cvae_dmp.robot.tasks import SPECS, TaskSpec
+
+__all__ = ["METHODS", "Skill", "plan_strokes", "scene_frame", "split_strokes"]
+
+#: The methods that plan strokes (the ``scripted`` teacher is run without strokes).
+METHODS = ("model", "single-demo", "zero-force", "straight-line")
+
+Entries = Mapping[str, np.ndarray]
+
+
+def scene_frame(entries: Entries, spec: TaskSpec) -> np.ndarray:
+    """The rotation about the vertical of the spec's frame in a scene.
+
+    Parameters
+    ----------
+    entries : mapping of str to ndarray
+        Observation entries (at least those of ``spec.axis``), each (3,).
+    spec : TaskSpec
+
+    Returns
+    -------
+    ndarray, shape (3, 3)
+        Columns: the horizontal unit vector from ``axis[0]`` to ``axis[1]``, its normal, and
+        the vertical; the identity without an axis (or where the two coincide in the plane).
+    """
+    if spec.axis is None:
+        return np.eye(3)
+    line = np.asarray(entries[spec.axis[1]][:2] - entries[spec.axis[0]][:2], dtype=np.float64)
+    length = float(np.hypot(*line))
+    if length == 0.0:
+        return np.eye(3)
+    c, s = line / length
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def _needed_context(spec: TaskSpec) -> tuple[str, ...]:
+    return tuple(dict.fromkeys((*spec.entries, *spec.timings, "steps")))
+
+
+def _check_context(demos: Dataset, names: Sequence[str], task: str) -> None:
+    missing = [name for name in names if name not in demos.context]
+    if missing:
+        raise ValueError(
+            f"demonstrations: task {task!r} needs the context entries {missing} (recorded by "
+            f"`cvae-dmp demos`); the data has {sorted(demos.context)}"
+        )
+
+
+def _cut(y: np.ndarray, begin: float, end: float, n_steps: int) -> np.ndarray:
+    """``y`` (L, d) between fractional sample indices, resampled to ``n_steps`` samples."""
+    at = np.linspace(begin, end, n_steps)
+    low = np.minimum(np.floor(at).astype(int), y.shape[0] - 2)
+    frac = (at - low)[:, None]
+    return (1.0 - frac) * y[low] + frac * y[low + 1]
+
+
+def split_strokes(demos: Dataset, specs: Mapping[str, TaskSpec] = SPECS) -> Dataset:
+    """The demonstrations cut into their strokes, one task per stroke.
+
+    Parameters
+    ----------
+    demos : Dataset
+        Recorded demonstrations ``(B, L, 4)`` with the context their specs need: the
+        entries (B, 3), the event times (B, 1) of the waypoints (``<entry>_moves``,
+        ``grip_changes``: fractions of the episode), ``steps`` (B, 1).
+    specs : mapping of str to TaskSpec
+        The spec of each task of ``demos`` (by default :data:`~cvae_dmp.robot.tasks.SPECS`).
+
+    Returns
+    -------
+    Dataset
+        Strokes ``(S, L, 4)``, tasks ``spec.stroke_names()`` in task order, and the context of
+        their demonstration plus ``ticks`` (S, 1), the stroke's length in control ticks, and
+        ``demo`` (S, 1), the demonstration's index among its task's.
+
+    Raises
+    ------
+    ValueError
+        For a task without a spec, a demonstration that is not 4-D, a missing context entry,
+        or a task none of whose demonstrations has its events in the order of the spec
+        (demonstrations out of order are left out with a warning).
+    """
+    if demos.n_dims != 4:
+        raise ValueError(
+            f"demonstrations: expected (x, y, z, grip) trajectories, got d = {demos.n_dims}"
+        )
+    last = demos.n_steps - 1
+    strokes, labels, names, context = [], [], [], {name: [] for name in demos.context}
+    context.update(ticks=[], demo=[])
+    for task_index, task in enumerate(demos.task_names):
+        if task not in specs:
+            raise ValueError(f"demonstrations: no task spec for {task!r}; known: {list(specs)}")
+        spec = specs[task]
+        _check_context(demos, _needed_context(spec), task)
+        rows = np.flatnonzero(demos.labels == task_index)
+        times = np.array([[demos.context[t][i, 0] for t in spec.timings] for i in rows])
+        ones = np.ones((len(rows), 1))
+        cuts = np.hstack([0.0 * ones, times.reshape(len(rows), -1), ones])
+        ordered = (np.diff(cuts, axis=1) > 0).all(1)
+        if not ordered.any():
+            raise ValueError(
+                f"task {task!r}: in no demonstration do the events {list(spec.timings)} "
+                "happen in this order"
+            )
+        if not ordered.all():
+            warnings.warn(
+                f"task {task!r}: left out demonstrations {rows[~ordered].tolist()}, whose "
+                f"events {list(spec.timings)} happen out of order",
+                stacklevel=2,
+            )
+        rows, cuts = rows[ordered], cuts[ordered]
+        for stroke, name in enumerate(spec.stroke_names()):
+            label = len(names)
+            names.append(name)
+            for number, (i, cut) in enumerate(zip(rows, cuts, strict=True)):
+                strokes.append(
+                    _cut(demos.trajectories[i], cut[stroke] * last, cut[stroke + 1] * last, demos.n_steps)
+                )
+                labels.append(label)
+                for key, values in demos.context.items():
+                    context[key].append(values[i])
+                steps = demos.context["steps"][i, 0]
+                context["ticks"].append([steps * (cut[stroke + 1] - cut[stroke])])
+                context["demo"].append([float(number)])
+    return Dataset(
+        np.stack(strokes),
+        np.array(labels, dtype=np.int64),
+        tuple(names),
+        {key: np.array(values, dtype=np.float64) for key, values in context.items()},
+    )
+
+
+@dataclass(frozen=True)
+class Skill:
+    """A task spec with the strokes and geometry learned from its demonstrations.
+
+    Attributes
+    ----------
+    spec : TaskSpec
+    names : tuple of str
+        The model's task name of each stroke.
+    offsets : ndarray, shape (S, 3)
+        End of each stroke minus its anchor entry, in the spec's frame.
+    grips : ndarray, shape (S + 1,)
+        The grip at the start and at the end of each stroke.
+    ticks : ndarray, shape (S,)
+        Median length of each stroke in control ticks: the executor plays it at that pace.
+    demos : ndarray, shape (S, n_demos, L, 4)
+        The demonstrated strokes, for the nearest-demo baseline.
+    scenes : ndarray, shape (n_demos, 3 S)
+        Each demonstration's anchor entries relative to its start.
+    """
+
+    spec: TaskSpec
+    names: tuple[str, ...]
+    offsets: np.ndarray
+    grips: np.ndarray
+    ticks: np.ndarray
+    demos: np.ndarray
+    scenes: np.ndarray
+
+    @classmethod
+    def learn(cls, strokes: Dataset, spec: TaskSpec) -> Skill:
+        """The geometry of ``spec.task`` in a data set of :func:`split_strokes`.
+
+        Raises
+        ------
+        ValueError
+            If the data set lacks a stroke of the task or a context entry (naming it).
+        """
+        names = spec.stroke_names()
+        missing = [name for name in names if name not in strokes.task_names]
+        if missing:
+            raise ValueError(
+                f"model: no strokes {missing} of task {spec.task!r}; it has "
+                f"{list(strokes.task_names)} (train it on `cvae-dmp demos` output)"
+            )
+        _check_context(strokes, (*spec.entries, "ticks", "demo"), spec.task)
+        offsets, grips, ticks, demos, anchors = [], [], [], [], []
+        for name, waypoint in zip(names, spec.waypoints, strict=True):
+            anchor = waypoint.entry
+            rows = np.flatnonzero(strokes.labels == strokes.task_index(name))
+            rows = rows[np.argsort(strokes.context["demo"][rows, 0], kind="stable")]
+            y = strokes.trajectories[rows]
+            entries = {key: strokes.context[key][rows] for key in spec.entries}
+            frames = np.stack(
+                [scene_frame({k: v[i] for k, v in entries.items()}, spec) for i in range(len(y))]
+            )
+            offsets.append(np.einsum("nji,nj->ni", frames, y[:, -1, :3] - entries[anchor]).mean(0))
+            grips.append(y[:, -1, 3].mean())
+            ticks.append(float(np.median(strokes.context["ticks"][rows, 0])))
+            demos.append(y)
+            anchors.append(entries[anchor])
+        if len({len(y) for y in demos}) != 1:
+            raise ValueError(f"strokes of task {spec.task!r} come from different demonstrations")
+        start = demos[0][:, 0]
+        return cls(
+            spec,
+            names,
+            np.array(offsets),
+            np.array([start[:, 3].mean(), *grips]),
+            np.array(ticks),
+            np.stack(demos),
+            np.hstack([a - start[:, :3] for a in anchors]),
+        )
+
+    def goal(self, stroke: int, entries: Entries, frame: np.ndarray) -> np.ndarray:
+        """The goal ``(4,)`` of a stroke in a scene whose spec frame is ``frame`` (3, 3)."""
+        anchor = entries[self.spec.waypoints[stroke].entry]
+        return np.append(anchor + frame @ self.offsets[stroke], self.grips[stroke + 1])
+
+    def nearest_demo(self, entries: Entries) -> int:
+        """Index of the demonstration whose anchors (relative to its start) are nearest."""
+        scene = np.hstack([entries[w.entry] - entries["ee"] for w in self.spec.waypoints])
+        return int(np.argmin(np.linalg.norm(self.scenes - scene, axis=1)))
+
+
+def plan_strokes(
+    method: str, skill: Skill, scenes: Sequence[Entries], model: CVAEDMP | None = None
+) -> list[np.ndarray]:
+    """The chain of world strokes of a batch of scenes, by one method (see the module).
+
+    Parameters
+    ----------
+    method : {"model", "single-demo", "zero-force", "straight-line"}
+    skill : Skill
+    scenes : sequence of mapping, length n
+        The observation entries of each episode at reset.
+    model : CVAEDMP, optional
+        Needed for ``"model"``: trained on the skill's strokes (its DMP is used by the other
+        methods too, ``"upright"`` 4-D by default).
+
+    Returns
+    -------
+    list of ndarray, shape (n, L, 4), one per stroke
+        Stroke ``j`` of a scene starts where stroke ``j - 1`` ends (the first at the end
+        effector) and ends at :meth:`Skill.goal`.
+
+    Raises
+    ------
+    ValueError
+        For an unknown method, or ``"model"`` without a model of the skill's strokes.
+    """
+    if method not in METHODS:
+        raise ValueError(f"method: expected one of {list(METHODS)}, got {method!r}")
+    if method == "model" and (model is None or not set(skill.names) <= set(model.task_names)):
+        raise ValueError(
+            f"model: expected a CVAEDMP trained on the strokes {list(skill.names)}"
+            + ("" if model is None else f"; it has {list(model.task_names)}")
+        )
+    n_steps = skill.demos.shape[2]
+    dmp = model.dmp if model is not None else DMPConfig(n_dims=4, n_steps=n_steps, scaling="upright")
+    frames = [scene_frame(entries, skill.spec) for entries in scenes]
+    start = np.stack([np.append(e["ee"], skill.grips[0]) for e in scenes])
+    nearest = [skill.nearest_demo(e) for e in scenes]
+    chain = []
+    for stroke, name in enumerate(skill.names):
+        goal = np.stack([skill.goal(stroke, e, f) for e, f in zip(scenes, frames, strict=True)])
+        if method == "straight-line":
+            t = np.linspace(0.0, 1.0, n_steps)[None, :, None]
+            y = start[:, None] + t * (goal - start)[:, None]
+        elif method == "zero-force":
+            y = rollout(np.zeros((len(scenes), n_steps, 4)), start, goal, dmp)
+        elif method == "single-demo":
+            demos = skill.demos[stroke, nearest]
+            y = rollout(forcing(fit_weights(demos, dmp), dmp, start, goal), start, goal, dmp)
+        else:
+            y = model.generate(name, start, goal, sample=False).positions
+        chain.append(y)
+        start = y[:, -1]
+    return chain

@@ -1,0 +1,139 @@
+"""Declarative task specs: what the generic executor knows of a task, and nothing more.
+
+A spec names observation entries (those of :meth:`~cvae_dmp.robot.adapters.Adapter.read`)
+and events of the demonstrations. The motion is a chain of strokes, each ending at a
+:class:`Waypoint`: near an entry, at an event of the demonstrations (the moment the entry
+starts to move, as at the contact of a push or the lift of a grasp; the moment the gripper
+command first changes; the end of the episode). Two entries may orient the waypoints by their
+horizontal direction. Where exactly each stroke ends relative to its entry, with which grip,
+and how long it takes, is learned from the demonstrations (:mod:`cvae_dmp.robot.skills`):
+no offsets, heights, phases or thresholds are written here.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+from dataclasses import dataclass
+
+__all__ = ["EVENTS", "SPECS", "TaskSpec", "Waypoint", "spec_for"]
+
+#: The events that end a stroke, and the context entry of the demonstrations that times them
+#: (``{entry}`` is the waypoint's entry).
+EVENTS: dict[str, str | None] = {"moves": "{entry}_moves", "grip": "grip_changes", "end": None}
+
+
+@dataclass(frozen=True)
+class Waypoint:
+    """Where a stroke ends: near ``entry``, at ``event``.
+
+    Attributes
+    ----------
+    entry : str
+        The observation entry the stroke ends near (plus an offset learned from the demos).
+    event : {"moves", "grip", "end"}
+        When: as ``entry`` starts to move, as the gripper command first changes, or at the
+        end of the demonstration.
+    """
+
+    entry: str
+    event: str = "end"
+
+    def __post_init__(self) -> None:
+        if self.event not in EVENTS:
+            raise ValueError(f"event: expected one of {list(EVENTS)}, got {self.event!r}")
+
+    @property
+    def timing(self) -> str | None:
+        """The context entry that times the event (None for the end)."""
+        template = EVENTS[self.event]
+        return None if template is None else template.format(entry=self.entry)
+
+
+@dataclass(frozen=True)
+class TaskSpec:
+    """The geometry of one task, by observation entry names.
+
+    Attributes
+    ----------
+    task : str
+        The task's name in the demonstrations.
+    waypoints : tuple of Waypoint
+        Where each stroke ends, in order; the last one's event is ``"end"``.
+    axis : (str, str) or None
+        Entries whose horizontal direction, from the first to the second, is the x-axis of
+        the frame in which the waypoints' offsets are learned and placed (the push
+        direction); world axes when None.
+    """
+
+    task: str
+    waypoints: tuple[Waypoint, ...] = (Waypoint("goal"),)
+    axis: tuple[str, str] | None = None
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "waypoints", tuple(self.waypoints))
+        if not self.waypoints or self.waypoints[-1].event != "end":
+            raise ValueError(f"waypoints: the last one must end the motion, got {self.waypoints}")
+        if self.axis is not None and len(self.axis) != 2:
+            raise ValueError(f"axis: expected two entry names, got {self.axis}")
+
+    @property
+    def entries(self) -> tuple[str, ...]:
+        """Every observation entry the spec names (besides the end effector)."""
+        named = (*(w.entry for w in self.waypoints), *(self.axis or ()))
+        return tuple(dict.fromkeys(named))
+
+    @property
+    def timings(self) -> tuple[str, ...]:
+        """The context entries that time the waypoints before the last."""
+        return tuple(w.timing for w in self.waypoints[:-1])
+
+    def stroke_names(self) -> tuple[str, ...]:
+        """The model's task name of each stroke: ``task`` alone, else ``task:0``, ``task:1``."""
+        if len(self.waypoints) == 1:
+            return (self.task,)
+        return tuple(f"{self.task}:{i}" for i in range(len(self.waypoints)))
+
+    def check_entries(self, available: Iterable[str], where: str) -> None:
+        """Raise if the spec names an entry that ``where`` does not provide.
+
+        Raises
+        ------
+        ValueError
+            Naming the missing entries and the available ones.
+        """
+        available = tuple(available)
+        missing = [name for name in self.entries if name not in available]
+        if missing:
+            raise ValueError(
+                f"task {self.task!r} names observation entries {missing} that {where} "
+                f"lacks; it has {list(available)}"
+            )
+
+
+#: Our table-top tasks and panda-gym's. Reach: to the goal. Push: to the cube as it starts
+#: to move, then to the goal, placed along the cube-to-goal line. Pick and place: to the cube
+#: where the fingers close, on to where it is lifted, then to the goal.
+SPECS: dict[str, TaskSpec] = {
+    "reach": TaskSpec("reach"),
+    "push": TaskSpec(
+        "push", (Waypoint("object", "moves"), Waypoint("goal")), axis=("object", "goal")
+    ),
+    "pick_place": TaskSpec(
+        "pick_place",
+        (Waypoint("object", "grip"), Waypoint("object", "moves"), Waypoint("goal")),
+        axis=("object", "goal"),
+    ),
+}
+
+
+def spec_for(task: str) -> TaskSpec:
+    """The spec of a task name.
+
+    Raises
+    ------
+    ValueError
+        For a task without a spec, listing the known ones.
+    """
+    if task not in SPECS:
+        raise ValueError(f"task: no spec for {task!r}; known tasks: {list(SPECS)}")
+    return SPECS[task]
