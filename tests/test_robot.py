@@ -70,11 +70,12 @@ def test_step_reward_matches_compute_reward(env):
     np.testing.assert_array_equal(on_goal, 0.0)
 
 
-def test_pick_place_needs_the_cube_on_the_table():
+def test_pick_place_success_is_the_distance_alone():
+    """As PandaPickAndPlace-v3: within 0.05 m of the goal, in the air or on the table."""
     env = gymnasium.make("cvae_dmp/PickPlace-v0").unwrapped
     goal = np.array([0.1, 0.0, 0.02])
     assert env.is_success(goal + np.array([0.03, 0.0, 0.0]), goal)
-    assert not env.is_success(goal + np.array([0.0, 0.0, 0.03]), goal)
+    assert env.is_success(goal + np.array([0.0, 0.0, 0.03]), goal)
     assert not env.is_success(goal + np.array([0.06, 0.0, 0.0]), goal)
     env.close()
 

@@ -86,9 +86,9 @@ def record(
 ) -> Dataset:
     """Successful expert demonstrations of one environment.
 
-    Episodes run on seeds ``seed, seed + 1, ...`` until ``per_task`` have succeeded, at
-    most ``2 * per_task + 10`` of them; failures are skipped with a warning that counts
-    them.
+    Episodes run on seeds ``seed, seed + 1, ...``, each in a fresh environment, until
+    ``per_task`` have succeeded, at most ``2 * per_task + 10`` of them; failures are
+    skipped with a warning that counts them.
 
     Parameters
     ----------
@@ -130,24 +130,24 @@ def record(
     make_policy = teacher_policy if policy is None else policy
     tries = 2 * wanted + 10
     paths, contexts, failed = [], [], []
-    env = adapter.make(task)
     bar = tqdm(total=wanted, desc=f"demos {env_name}", disable=not progress, leave=False)
-    try:
-        for episode_seed in range(seed, seed + tries):
-            if len(paths) == wanted:
-                break
+    for episode_seed in range(seed, seed + tries):
+        if len(paths) == wanted:
+            break
+        env = adapter.make(task)  # fresh: an episode depends on its seed alone
+        try:
             path, context, success = run_episode(
                 adapter, task, env, make_policy(task), episode_seed
             )
-            if not success:
-                failed.append(episode_seed)
-                continue
-            paths.append(resample(path, n_steps, by="index"))
-            contexts.append(context)
-            bar.update()
-    finally:
-        bar.close()
-        env.close()
+        finally:
+            env.close()
+        if not success:
+            failed.append(episode_seed)
+            continue
+        paths.append(resample(path, n_steps, by="index"))
+        contexts.append(context)
+        bar.update()
+    bar.close()
     if not paths:
         raise ValueError(
             f"{env_name}: no successful episode on seeds {seed}..{seed + tries - 1}: "

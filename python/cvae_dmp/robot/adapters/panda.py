@@ -1,4 +1,10 @@
-"""panda-gym's environments: PandaReach-v3, PandaPush-v3, PandaPickAndPlace-v3."""
+"""panda-gym's environments: PandaReach-v3, PandaPush-v3, PandaPickAndPlace-v3.
+
+An episode of a panda-gym environment depends slightly on the episodes run before it in
+the same environment (observations differ by about 1e-7 from the second step, measured
+on PandaPush-v3, and contacts amplify that), so an episode that must be reproducible by
+its seed alone runs in a fresh environment.
+"""
 
 from __future__ import annotations
 
