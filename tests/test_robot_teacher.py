@@ -37,7 +37,8 @@ def test_resolve_names_families_and_rejects_unknown():
     )
     for name in ENV_NAMES:
         adapter, task = resolve(name)
-        assert task in adapter.tasks() == ("reach", "push", "pick_place")
+        assert adapter.tasks() == ("reach", "push", "pick_place")
+        assert task in adapter.tasks()
         assert adapter.family == ("panda" if name.startswith("panda") else "table")
         assert adapter.max_steps(task) == 50
     with pytest.raises(ValueError, match=r"panda-pick-place.*got 'pick-place'"):
