@@ -19,6 +19,8 @@ from typing import Any
 import numpy as np
 
 from cvae_dmp.data import Dataset
+from cvae_dmp.dynamics import DMPConfig
+from cvae_dmp.dynamics.config import SCALINGS
 from cvae_dmp.evaluation import BASELINES, evaluate, make_baselines, task_names, write_report
 from cvae_dmp.evaluation.figures import write_figures
 from cvae_dmp.evaluation.protocol import markdown
@@ -146,8 +148,11 @@ def _baselines(args: argparse.Namespace, model: CVAEDMP, config: ModelConfig) ->
 
 def _train(args: argparse.Namespace) -> None:
     dataset = load_dataset(args.data, args.format, args.tasks)
+    dmp = None
+    if args.scaling is not None:
+        dmp = DMPConfig(n_dims=dataset.n_dims, n_steps=dataset.n_steps, scaling=args.scaling)
     begin = time.perf_counter()
-    model = CVAEDMP(_config(args)).fit(dataset, progress=False)
+    model = CVAEDMP(_config(args), dmp).fit(dataset, progress=False)
     model.save(args.out)
     print(
         f"trained on {len(dataset)} demonstrations of {dataset.task_names} in "
@@ -279,6 +284,11 @@ def add_train(commands: argparse._SubParsersAction) -> None:
     sub = commands.add_parser("train", help="train a model and save it")
     _data_arguments(sub)
     _model_arguments(sub)
+    sub.add_argument(
+        "--scaling",
+        choices=SCALINGS,
+        help="frame of the forcing term (default: similarity; robot strokes: upright)",
+    )
     sub.add_argument("--out", required=True, help="model file to write")
     sub.set_defaults(run=_train)
 

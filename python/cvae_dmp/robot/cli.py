@@ -1,16 +1,15 @@
-"""The robot subcommands: ``cvae-dmp robot`` (seeded episodes with the CVAE-DMP planner)
-and ``cvae-dmp demos`` (expert demonstrations recorded into an npz data set)."""
+"""The robot subcommands: ``cvae-dmp robot`` (seeded episodes with the generic executor, by
+method) and ``cvae-dmp demos`` (expert demonstrations recorded and cut into strokes, an npz
+data set for ``cvae-dmp train``). Their imports load gymnasium and pybullet only when run."""
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import warnings
 from pathlib import Path
-
-from cvae_dmp.model import CVAEDMP
-from cvae_dmp.robot.runner import ENVS, run_episodes, train_model
 
 __all__ = ["add_demos_parser", "add_parser", "run", "run_demos"]
 
@@ -24,21 +23,33 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         From ``ArgumentParser.add_subparsers()``; the ``robot`` parser's ``run`` default
         runs the command (as for the other ``cvae-dmp`` subcommands).
     """
+    from cvae_dmp.robot.adapters import ENV_NAMES
+    from cvae_dmp.robot.runner import ALL_METHODS
+
     parser = subparsers.add_parser(
         "robot",
-        help="run seeded reach / push / pick-and-place episodes in PyBullet",
-        description="Drive a simulated Panda with CVAE-DMP trajectories and measure success.",
+        help="run seeded reach / push / pick-and-place episodes with the generic executor",
+        description="Drive a simulated Panda with the strokes of a CVAE-DMP learned from "
+        "recorded demonstrations (or an ablation, or the scripted teacher) and measure "
+        "success. Without --model, the demonstrations are recorded and the model trained "
+        "first, on seeds the evaluation never uses.",
     )
-    parser.add_argument("--env", choices=sorted(ENVS), required=True)
+    parser.add_argument("--env", choices=ENV_NAMES, required=True)
+    parser.add_argument(
+        "--method",
+        nargs="+",
+        default=["model"],
+        choices=(*ALL_METHODS, "all"),
+        help="what makes the strokes (several, or all: side by side on the same seeds)",
+    )
     parser.add_argument("--episodes", type=int, default=20, help="number of episodes")
     parser.add_argument("--seed", type=int, default=0, help="seed of episode 0")
-    parser.add_argument("--model", help="a saved CVAEDMP (default: train one on digits 1 2 3 7)")
+    parser.add_argument("--model", help="a CVAEDMP trained on `cvae-dmp demos` output")
     parser.add_argument(
-        "--model-seed", type=int, help="seed of the trained model (default: --seed)"
+        "--model-seed", type=int, default=0, help="seed of the model trained without --model"
     )
-    parser.add_argument("--shape", help="model task of the push stroke ('auto': best fit)")
     parser.add_argument("--json", help="write the metrics there")
-    parser.add_argument("--render", metavar="DIR", help="write PNG frames and summary.png there")
+    parser.add_argument("--render", metavar="DIR", help="write paths.png (executed paths) there")
     parser.set_defaults(run=run)
 
 
@@ -48,29 +59,38 @@ def run(args: argparse.Namespace) -> dict:
     Returns
     -------
     dict
-        The metrics of :func:`cvae_dmp.robot.runner.run_episodes`.
+        The metrics of :func:`cvae_dmp.robot.runner.run_episodes` for one method, else
+        ``{"env", "methods": {method: metrics}}``.
     """
+    from cvae_dmp.model import CVAEDMP
+    from cvae_dmp.robot.runner import ALL_METHODS, family_of, run_methods, train_skills
+
+    methods = list(ALL_METHODS) if "all" in args.method else list(dict.fromkeys(args.method))
+    if args.json:
+        _check_writable(Path(args.json))
     if args.model:
         model = CVAEDMP.load(args.model)
+    elif methods != ["scripted"]:
+        model = train_skills(family_of(args.env), model_seed=args.model_seed, progress=True)
     else:
-        model_seed = args.seed if args.model_seed is None else args.model_seed
-        model = train_model(model_seed, progress=True)
-    shapes = {"push": args.shape} if args.shape else None
-    result = run_episodes(
-        args.env,
-        args.episodes,
-        seed=args.seed,
-        model=model,
-        render_dir=args.render,
-        shapes=shapes,
-        progress=True,
+        model = None
+    results = run_methods(
+        args.env, methods, args.episodes, args.seed, model, args.render, progress=True
     )
+    result = results[methods[0]] if len(methods) == 1 else {"env": args.env, "methods": results}
     if args.json:
-        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
         Path(args.json).write_text(json.dumps(result, indent=2) + "\n")
-    summary = {key: result[key] for key in ("env", "success_rate", "mean_steps", "final_error")}
-    print(json.dumps({**summary, "episodes": len(result["episodes"])}))
+    for method, metrics in results.items():
+        summary = {key: metrics[key] for key in ("success_rate", "mean_steps", "final_error")}
+        print(json.dumps({"env": args.env, "method": method, **summary, "episodes": args.episodes}))
     return result
+
+
+def _check_writable(path: Path) -> None:
+    """Make ``path``'s folder and check that a file can be written there, before the work."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    if path.is_dir() or not os.access(path.parent, os.W_OK):
+        raise ValueError(f"--json {path}: cannot write there")
 
 
 def add_demos_parser(subparsers: argparse._SubParsersAction) -> None:
@@ -121,6 +141,7 @@ def run_demos(args: argparse.Namespace) -> None:
     """
     from cvae_dmp.robot.adapters import resolve
     from cvae_dmp.robot.demos import record_many
+    from cvae_dmp.robot.skills import split_strokes
 
     for name in args.env:
         resolve(name)
@@ -129,7 +150,8 @@ def run_demos(args: argparse.Namespace) -> None:
         raise ValueError(f"--out {args.out}: expected a .npz file")
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        dataset = record_many(args.env, args.per_task, args.seed, args.steps, progress=True)
+        demos = record_many(args.env, args.per_task, args.seed, args.steps, progress=True)
+        dataset = split_strokes(demos)
     for warning in caught:
         print(f"cvae-dmp demos: {warning.message}", file=sys.stderr)
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -137,4 +159,4 @@ def run_demos(args: argparse.Namespace) -> None:
     counts = ", ".join(
         f"{name} {int((dataset.labels == k).sum())}" for k, name in enumerate(dataset.task_names)
     )
-    print(f"recorded {len(dataset)} demonstrations ({counts}) to {out}")
+    print(f"recorded {len(demos)} demonstrations, {len(dataset)} strokes ({counts}) to {out}")

@@ -52,6 +52,10 @@ class Adapter(abc.ABC):
             With its time limit (:meth:`max_steps`).
         """
 
+    def gym_id(self, task: str) -> str:
+        """The environment's registered id (the task name where there is none)."""
+        return task
+
     @abc.abstractmethod
     def max_steps(self, task: str) -> int:
         """The steps limit of an episode of ``task``."""
