@@ -1,29 +1,43 @@
-"""Robot validation: the PyBullet environments, the planner and short seeded episodes."""
+"""Robot skills: our PyBullet environments, strokes, skills, the generic executor, the runner."""
 
 from __future__ import annotations
 
-import argparse
+import itertools
 import json
 
 import gymnasium
 import numpy as np
 import pytest
-from cvae_dmp.data import Dataset
-from cvae_dmp.model import CVAEDMP, ModelConfig
+from cvae_dmp import CVAEDMP, Dataset, DMPConfig, rollout
+from cvae_dmp.cli import main
+from cvae_dmp.model import ModelConfig
 from cvae_dmp.robot import ENV_IDS
-from cvae_dmp.robot.cli import add_parser
-from cvae_dmp.robot.panda import scene_of, to_action
-from cvae_dmp.robot.planner import PlaneFrame, Planner, Settings, push_points
-from cvae_dmp.robot.runner import TRAIN_DIGITS, run_episodes
+from cvae_dmp.robot.demos import record_many
+from cvae_dmp.robot.executor import Executor
+from cvae_dmp.robot.runner import ALL_METHODS, run_episodes, run_methods
+from cvae_dmp.robot.skills import METHODS, Skill, plan_strokes, scene_frame, split_strokes
+from cvae_dmp.robot.tasks import SPECS, TaskSpec, Waypoint, spec_for
 
 IDS = [gym_id for gym_id, _, _ in ENV_IDS.values()]
 
 
 @pytest.fixture(scope="module")
-def model() -> CVAEDMP:
-    """A small CVAE-DMP on the digits the planner uses (a few seconds on 2 cores)."""
-    config = ModelConfig(epochs=15, augment_per_demo=8, finetune_steps=150)
-    return CVAEDMP(config).fit(Dataset.builtin(digits=TRAIN_DIGITS), progress=False)
+def demos() -> Dataset:
+    """Three teacher demonstrations of each of our tasks (seeds never evaluated here)."""
+    return record_many(["reach", "push", "pick_place"], 3, seed=100_000)
+
+
+@pytest.fixture(scope="module")
+def strokes(demos: Dataset) -> Dataset:
+    return split_strokes(demos)
+
+
+@pytest.fixture(scope="module")
+def model(strokes: Dataset) -> CVAEDMP:
+    """A small CVAE-DMP on the strokes (a few seconds on 2 cores)."""
+    dmp = DMPConfig(n_dims=4, n_steps=strokes.n_steps, scaling="upright")
+    config = ModelConfig(epochs=4, augment_per_demo=3)
+    return CVAEDMP(config, dmp).fit(strokes, progress=False)
 
 
 @pytest.fixture(params=IDS)
@@ -80,176 +94,251 @@ def test_pick_place_success_is_the_distance_alone():
     env.close()
 
 
-def test_frame_round_trip():
-    frame = PlaneFrame()
-    points = np.random.default_rng(0).uniform(-0.4, 0.4, size=(20, 2))
-    np.testing.assert_allclose(frame.to_world(frame.to_model(points)), points, atol=1e-15)
-    np.testing.assert_allclose(frame.to_model([[-0.4, -0.4], [0.4, 0.4]]), [[0, 0], [1, 1]])
-    np.testing.assert_allclose(frame.to_model([0.4, 0.4, 5.0]), [1.0, 1.0])
+# ------------------------------------------------------------------ specs and strokes
 
 
-def test_push_points_line_up_behind_the_cube():
-    settings = Settings()
-    obj, goal = np.array([0.0, 0.1, 0.02]), np.array([0.2, 0.1, 0.02])
-    direction, behind, ee_goal = push_points(obj, goal, settings)
-    np.testing.assert_allclose(direction, [1.0, 0.0])
-    np.testing.assert_allclose(behind, [-(settings.pusher_offset + settings.standoff), 0.1])
-    np.testing.assert_allclose(ee_goal, [0.2 - settings.pusher_offset, 0.1])
+def test_specs_name_entries_and_strokes():
+    push = spec_for("push")
+    assert push.stroke_names() == ("push:0", "push:1")
+    assert push.entries == ("object", "goal")
+    assert push.timings == ("object_moves",)
+    assert spec_for("reach").stroke_names() == ("reach",)
+    assert SPECS["pick_place"].timings == ("grip_changes", "object_moves")
+    with pytest.raises(ValueError, match="known tasks"):
+        spec_for("stack")
+    with pytest.raises(ValueError, match="event"):
+        Waypoint("object", "touches")
+    with pytest.raises(ValueError, match="last one"):
+        TaskSpec("x", (Waypoint("object", "moves"),))
+    with pytest.raises(ValueError, match=r"\['handle'\]"):
+        TaskSpec("x", (Waypoint("handle"),)).check_entries(["ee", "goal"], "this env")
 
 
-def test_action_keeps_direction():
-    ee = np.zeros(3)
-    action = to_action(np.array([0.3, 0.1, 0.0]), ee, False, 4)
-    assert action.shape == (4,) and action[3] == -1.0
-    np.testing.assert_allclose(np.linalg.norm(action[:3]), 1.0, rtol=1e-6)
-    np.testing.assert_allclose(action[1] / action[0], 1.0 / 3.0, rtol=1e-6)
-    small = to_action(np.array([0.01, 0.0, -0.02]), ee, True, 3)
-    np.testing.assert_allclose(small, [0.2, 0.0, -0.4], rtol=1e-6)
-
-
-def test_plans_start_at_the_arm_and_pass_behind_the_cube(model):
-    env = gymnasium.make("cvae_dmp/Push-v0")
-    planner = Planner(model)
-    scenes = [scene_of(env.reset(seed=s)[0], env) for s in (0, 1)]
-    env.close()
-    for scene, plan in zip(scenes, planner.plan("push", scenes), strict=True):
-        (stroke,) = plan.strokes
-        _, behind, ee_goal = push_points(scene.obj, scene.goal, planner.settings)
-        world = planner.frame.to_world(stroke.positions)
-        np.testing.assert_allclose(world[0], scene.ee[:2], atol=1e-9)
-        np.testing.assert_allclose(world[-1], ee_goal, atol=1e-6)
-        assert np.linalg.norm(world[stroke.via_index] - behind) < 0.03
-        assert stroke.shape == "2"
-
-
-@pytest.mark.parametrize("name", ["reach", "push"])
-def test_short_episodes_succeed(model, name):
-    result = run_episodes(name, 3, seed=0, model=model)
-    assert [e["seed"] for e in result["episodes"]] == [0, 1, 2]
-    assert result["success_rate"] == 1.0, result["episodes"]
-    threshold = 0.02 if name == "reach" else 0.05
-    assert all(e["final_error"] < threshold for e in result["episodes"])
-
-
-def test_panda_gym_reach_episode(model):
-    pytest.importorskip("panda_gym")
-    result = run_episodes("panda-reach", 2, seed=0, model=model)
-    assert result["gym_id"] == "PandaReach-v3"
-    assert result["success_rate"] == 1.0, result["episodes"]
-
-
-def test_cli_writes_json_and_frames(model, tmp_path):
-    path = tmp_path / "model.pt"
-    model.save(path)
-    parser = argparse.ArgumentParser()
-    add_parser(parser.add_subparsers(dest="command"))
-    out, frames = tmp_path / "reach.json", tmp_path / "frames"
-    args = parser.parse_args(
-        [
-            "robot",
-            "--env",
-            "reach",
-            "--episodes",
-            "1",
-            "--seed",
-            "3",
-            "--model",
-            str(path),
-            "--json",
-            str(out),
-            "--render",
-            str(frames),
-        ]
+def test_split_strokes_cuts_each_demo_at_its_events(demos, strokes):
+    assert strokes.task_names == (
+        "reach",
+        "push:0",
+        "push:1",
+        "pick_place:0",
+        "pick_place:1",
+        "pick_place:2",
     )
-    args.run(args)
-    written = json.loads(out.read_text())
-    assert set(written) >= {"success_rate", "mean_steps", "final_error", "episodes"}
-    assert written["episodes"][0]["seed"] == 3
-    assert (frames / "summary.png").is_file() and any(frames.glob("frame_*.png"))
+    assert strokes.trajectories.shape == (3 * 6, demos.n_steps, 4)
+    for task in ("push", "pick_place"):
+        names = spec_for(task).stroke_names()
+        rows = [np.flatnonzero(strokes.labels == strokes.task_index(n)) for n in names]
+        originals = demos.trajectories[demos.labels == demos.task_index(task)]
+        for i, demo in enumerate(originals):
+            chain = [strokes.trajectories[r[i]] for r in rows]
+            np.testing.assert_allclose(chain[0][0], demo[0], atol=1e-12)
+            np.testing.assert_allclose(chain[-1][-1], demo[-1], atol=1e-12)
+            for before, after in itertools.pairwise(chain):
+                np.testing.assert_allclose(before[-1], after[0], atol=1e-12)
+            ticks = sum(strokes.context["ticks"][r[i], 0] for r in rows)
+            steps = demos.context["steps"][demos.labels == demos.task_index(task)][i, 0]
+            assert ticks == pytest.approx(steps)
+    # The grasp stroke ends open (up to the resampling of the tick where the command
+    # changes), the next one closes: the grip changes inside a stroke of its own.
+    grasp = strokes.trajectories[strokes.labels == strokes.task_index("pick_place:0")]
+    closing = strokes.trajectories[strokes.labels == strokes.task_index("pick_place:1")]
+    np.testing.assert_array_equal(grasp[:, :-2, 3], 0.0)
+    assert grasp[:, -1, 3].max() < 0.5
+    np.testing.assert_array_equal(closing[:, -1, 3], 1.0)
 
 
-def push_controller(model):
-    """A push controller planned for seed 0 of ``cvae_dmp/Push-v0``, and its settings."""
-    env = gymnasium.make("cvae_dmp/Push-v0")
-    scene = scene_of(env.reset(seed=0)[0], env)
-    env.close()
-    planner = Planner(model)
-    (plan,) = planner.plan("push", [scene])
-    return planner.controller(plan, scene), planner.settings
+def test_split_strokes_rejects_demos_without_context(demos):
+    bare = Dataset(demos.trajectories, demos.labels, demos.task_names)
+    with pytest.raises(ValueError, match="context entries"):
+        split_strokes(bare)
+    with pytest.raises(ValueError, match="x, y, z, grip"):
+        split_strokes(Dataset.builtin(digits=("1",), n_per_task=2))
 
 
-def test_push_reapproaches_around_the_cube_at_push_height(model):
-    controller, s = push_controller(model)
-    obj, goal = np.array([0.0, 0.0, 0.02]), np.array([0.15, 0.0, 0.02])
-    controller.phase = "push"
-    beside = np.array([0.0, 0.05, s.push_height])  # off the push line: re-approach
-    target, _ = controller(beside, obj, goal)
-    assert controller.phase == "around" and controller.realignments == 1
-    np.testing.assert_allclose(target, [0.0, s.around_radius, s.push_height], atol=1e-12)
-    target, _ = controller(np.array([0.0, s.around_radius, s.push_height]), obj, goal)
-    assert np.linalg.norm(target[:2]) == pytest.approx(s.around_radius)
-    assert target[0] < 0.0 and target[2] == s.push_height
-    _, behind, _ = push_points(obj, goal, s)
-    target, _ = controller(np.append(behind, s.push_height), obj, goal)
-    np.testing.assert_allclose(target[:2], behind)
-    assert controller.phase == "push"
+def _skill_data(offset: np.ndarray) -> Dataset:
+    """Two-stroke demos that end ``offset`` (in the object-to-goal frame) from the goal."""
+    rng = np.random.default_rng(0)
+    rows, context = [], {"object": [], "goal": [], "ticks": [], "demo": []}
+    spec = spec_for("push")
+    for stroke in range(2):
+        for demo in range(4):
+            obj = np.append(rng.uniform(-0.1, 0.1, 2), 0.02)
+            goal = np.append(rng.uniform(-0.1, 0.1, 2), 0.02)
+            frame = scene_frame({"object": obj, "goal": goal}, spec)
+            end = (goal if stroke else obj) + frame @ (offset if stroke else -offset)
+            y = np.linspace(np.array([0.0, 0.0, 0.2, 0.0]), np.append(end, 0.0), 50)
+            rows.append(y)
+            for key, value in (("object", obj), ("goal", goal), ("ticks", [10.0 + stroke])):
+                context[key].append(value)
+            context["demo"].append([float(demo)])
+    labels = np.repeat([0, 1], 4)
+    return Dataset(np.array(rows), labels, ("push:0", "push:1"), context)
 
 
-def test_push_height_rises_near_the_end_of_the_reach(model):
-    controller, s = push_controller(model)
-    assert controller._push_height(np.zeros(2)) == s.push_height
-    corner = controller._push_height(np.array([0.2, 0.2]))
-    assert corner == pytest.approx(s.push_height + s.edge_raise)
+def test_a_skill_learns_where_its_strokes_end_in_the_scene_frame():
+    offset = np.array([-0.04, 0.01, 0.015])
+    skill = Skill.learn(_skill_data(offset), spec_for("push"))
+    np.testing.assert_allclose(skill.offsets, [-offset, offset], atol=1e-12)
+    np.testing.assert_array_equal(skill.ticks, [10.0, 11.0])
+    # In a new scene the end lies at the same place relative to the cube-to-goal line.
+    scene = {"ee": np.zeros(3), "object": np.array([0.1, 0.0, 0.02]), "goal": np.zeros(3)}
+    np.testing.assert_allclose(
+        skill.goal(1, scene, scene_frame(scene, skill.spec))[:3],
+        [0.04, -0.01, 0.015],
+        atol=1e-12,
+    )
+    with pytest.raises(ValueError, match="no strokes"):
+        Skill.learn(_skill_data(offset), spec_for("pick_place"))
 
 
-def test_targets_stay_within_the_reach(model):
-    controller, s = push_controller(model)
-    base = np.asarray(s.base)
-    far = controller._into_workspace(np.array([0.35, 0.3]))
-    assert np.linalg.norm(far - base) == pytest.approx(s.reach)
-    assert np.abs(far).max() <= s.workspace
-    inside = np.array([0.1, -0.25])
-    np.testing.assert_array_equal(controller._into_workspace(inside), inside)
+# ------------------------------------------------------------------ planning and executor
 
 
-@pytest.mark.parametrize("x", [0.14, 0.15])
-def test_push_start_beyond_the_reach_moves_in_then_around(model, x):
-    controller, s = push_controller(model)
-    obj, goal = np.array([x, 0.0, 0.02]), np.array([-0.1, 0.0, 0.02])
-    direction, behind, _ = push_points(obj, goal, s)
-    assert np.linalg.norm(behind - np.asarray(s.base)) > s.reach  # the nominal start
-    turned, start = controller._reachable_push(obj[:2], direction, behind)
-    assert np.linalg.norm(start - np.asarray(s.base)) <= s.reach + 1e-12
-    radius = np.linalg.norm(start - obj[:2])
-    assert s.pusher_offset + s.min_standoff - 1e-12 <= radius < s.pusher_offset + s.standoff
-    np.testing.assert_allclose(turned, (obj[:2] - start) / radius, atol=1e-12)
-    if x == 0.14:  # moving closer is enough
-        np.testing.assert_allclose(turned, direction, atol=1e-12)
-    else:  # the start also turns around the cube, as little as needed
-        assert 0.0 < np.arccos(turned @ direction) < np.pi / 2
+def _scene(seed: int, env: str = "push") -> dict[str, np.ndarray]:
+    from cvae_dmp.robot.adapters import resolve
+
+    adapter, task = resolve(env)
+    environment = adapter.make(task)
+    try:
+        return adapter.read(environment.reset(seed=seed)[0])
+    finally:
+        environment.close()
 
 
-def test_push_goes_down_only_behind_and_clear_of_the_cube(model):
-    controller, s = push_controller(model)
-    obj, direction = np.zeros(3), np.array([1.0, 0.0])
-    behind = -(s.pusher_offset + s.standoff)
-    assert controller._behind_clear(np.array([behind, 0.005, 0.08]), obj, direction)
-    assert not controller._behind_clear(np.array([behind, 0.02, 0.08]), obj, direction)
-    touching = -(s.pusher_offset + 0.5 * s.clearance)
-    assert not controller._behind_clear(np.array([touching, 0.0, 0.08]), obj, direction)
-    assert not controller._behind_clear(np.array([0.1, 0.0, 0.08]), obj, direction)
+@pytest.mark.parametrize("method", METHODS)
+def test_every_method_plans_a_chain_from_the_hand_through_the_waypoints(model, method):
+    skill = Skill.learn(model.demonstrations, spec_for("pick_place"))
+    scenes = [_scene(s, "pick_place") for s in (1, 2)]
+    chain = plan_strokes(method, skill, scenes, model)
+    assert len(chain) == 3 and all(c.shape == (2, model.dmp.n_steps, 4) for c in chain)
+    for i, scene in enumerate(scenes):
+        np.testing.assert_allclose(chain[0][i, 0, :3], scene["ee"], atol=1e-12)
+        frame = scene_frame(scene, skill.spec)
+        for j, stroke in enumerate(chain):
+            goal = skill.goal(j, scene, frame)
+            if method in ("model", "straight-line"):
+                np.testing.assert_allclose(stroke[i, -1], goal, atol=1e-9)
+            else:  # a plain DMP gets close to its goal in the run, not onto it
+                miss = np.linalg.norm(stroke[i, -1] - goal)
+                assert miss < 0.1 * max(np.linalg.norm(goal - stroke[i, 0]), 0.01)
+            if j:
+                np.testing.assert_allclose(stroke[i, 0], chain[j - 1][i, -1], atol=1e-12)
+    if method == "straight-line":
+        steps = np.diff(chain[0][0], axis=0)
+        np.testing.assert_allclose(steps, np.broadcast_to(steps[0], steps.shape), atol=1e-12)
+    if method == "zero-force":
+        goals = [skill.goal(1, e, scene_frame(e, skill.spec)) for e in scenes]
+        expected = rollout(np.zeros_like(chain[1]), chain[1][:, 0], np.array(goals), model.dmp)
+        np.testing.assert_allclose(chain[1], expected, atol=1e-12)
 
 
-def test_push_dmp_does_not_fall_behind_the_pusher(model):
-    controller, _ = push_controller(model)
-    tracker, direction = controller.tracker, np.array([0.6, 0.8])
-    tracker.y, tracker.z = np.array([0.5, 0.5]), -0.3 * direction
-    pusher = np.array([0.5, 0.5]) + 0.1 * direction + 0.02 * np.array([-0.8, 0.6])
-    tracker.not_behind(pusher, direction)
-    np.testing.assert_allclose((tracker.y - pusher) @ direction, 0.0, atol=1e-15)
-    np.testing.assert_array_equal(tracker.z, np.zeros(2))
-    ahead = tracker.y + 0.05 * direction
-    tracker.y, tracker.z = ahead.copy(), 0.2 * direction
-    tracker.not_behind(pusher, direction)
-    np.testing.assert_array_equal(tracker.y, ahead)
-    np.testing.assert_allclose(tracker.z, 0.2 * direction)
+def test_the_model_method_needs_a_model_of_the_strokes(model):
+    skill = Skill.learn(model.demonstrations, spec_for("push"))
+    digits = CVAEDMP(ModelConfig(epochs=1, augment_per_demo=1)).fit(
+        Dataset.builtin(digits=("1",), n_per_task=2), progress=False
+    )
+    for other in (None, digits):
+        with pytest.raises(ValueError, match="push:0"):
+            plan_strokes("model", skill, [_scene(1)], other)
+    with pytest.raises(ValueError, match="method"):
+        plan_strokes("teleport", skill, [_scene(1)], model)
+
+
+def test_the_executor_plays_the_chain_at_the_demo_pace_and_follows_a_moving_goal(model):
+    skill = Skill.learn(model.demonstrations, spec_for("push"))
+    scene = _scene(3)
+    chain = [c[0] for c in plan_strokes("straight-line", skill, [scene], model)]
+    executor = Executor(chain, skill, scene)
+    entries = dict(scene)
+    targets = []
+    for _ in range(int(skill.ticks.sum()) + 3):
+        target, grip = executor(entries)
+        assert grip in (0.0, 1.0)
+        targets.append(target)
+        entries = {**entries, "ee": target}  # a hand that follows exactly
+    assert executor.done
+    # A straight stroke played through a DMP whose force reproduces it: the targets lie on
+    # the planned chain, and the last one is the final goal.
+    np.testing.assert_allclose(targets[-1], chain[-1][-1, :3], atol=1e-9)
+    first = np.array(targets[: int(skill.ticks[0])])
+    line = chain[0][:, :3]
+    distance = np.linalg.norm(line[None] - first[:, None], axis=2).min(1)
+    assert distance.max() < 1e-9
+    # The goal entry moves: the final target moves with it.
+    moved = {**entries, "goal": entries["goal"] + np.array([0.05, 0.0, 0.0])}
+    target, _ = executor(moved)
+    np.testing.assert_allclose(target - targets[-1], [0.05, 0.0, 0.0], atol=1e-9)
+
+
+def test_the_executor_waits_for_a_lagging_arm_but_not_forever(model):
+    skill = Skill.learn(model.demonstrations, spec_for("reach"))
+    scene = _scene(3, "reach")
+    (stroke,) = [c[0] for c in plan_strokes("straight-line", skill, [scene], model)]
+    executor = Executor([stroke], skill, scene, lag=0.02, patience=3)
+    stuck = dict(scene)  # the hand never moves
+    ks = []
+    for _ in range(8):
+        executor(stuck)
+        ks.append(executor.k)
+    # it advances once, waits `patience` ticks while the hand lags, then goes on
+    assert ks[0] > 0
+    assert ks[1] == ks[2] == ks[3] == ks[0]
+    assert ks[4] > ks[3]
+
+
+# ------------------------------------------------------------------ runner and CLI
+
+
+@pytest.mark.parametrize("env", ["reach", "pick_place"])
+def test_runner_methods_side_by_side_on_the_same_seeds(model, env):
+    results = run_methods(env, ["model", "zero-force", "scripted"], 2, seed=7, model=model)
+    for method, result in results.items():
+        assert result["method"] == method and result["env"] == env
+        assert [e["seed"] for e in result["episodes"]] == [7, 8]
+        assert all(1 <= e["steps"] <= 50 for e in result["episodes"])
+        assert 0.0 <= result["success_rate"] <= 1.0
+        assert result["mean_steps"] == np.mean([e["steps"] for e in result["episodes"]])
+    assert results["scripted"]["success_rate"] == 1.0
+
+
+def test_runner_rejects_bad_input(model):
+    with pytest.raises(ValueError, match="env"):
+        run_episodes("stack", 1, model=model)
+    with pytest.raises(ValueError, match="method"):
+        run_episodes("push", 1, model=model, method="teleport")
+    with pytest.raises(ValueError, match="seed"):
+        run_episodes("push", 2, seed=100_000 - 1, model=model)
+    bare = CVAEDMP(ModelConfig(epochs=1, augment_per_demo=1)).fit(
+        Dataset.builtin(digits=("1",), n_per_task=2), progress=False
+    )
+    with pytest.raises(ValueError, match="push:0"):
+        run_episodes("push", 1, model=bare)
+
+
+def test_cli_robot_writes_every_method_and_its_figure(model, tmp_path):
+    path = tmp_path / "m.pt"
+    model.save(path)
+    out, figures = tmp_path / "out" / "r.json", tmp_path / "fig"
+    argv = ["robot", "--env", "reach", "--method", "model", "straight-line", "--episodes", "2",
+            "--seed", "3", "--model", str(path), "--json", str(out),
+            "--render", str(figures)]  # fmt: skip
+    assert main(argv) == 0
+    result = json.loads(out.read_text())
+    assert set(result["methods"]) == {"model", "straight-line"}
+    for metrics in result["methods"].values():
+        assert {"success_rate", "mean_steps", "final_error", "episodes", "method"} <= set(metrics)
+        assert {"seed", "success", "steps", "final_error"} <= set(metrics["episodes"][0])
+    assert (figures / "paths.png").stat().st_size > 0
+
+
+def test_cli_robot_one_line_errors_write_nothing(tmp_path, capsys):
+    digits = tmp_path / "digits.pt"
+    CVAEDMP(ModelConfig(epochs=1, augment_per_demo=1)).fit(
+        Dataset.builtin(digits=("1",), n_per_task=2), progress=False
+    ).save(digits)
+    out = tmp_path / "r.json"
+    argv = ["robot", "--env", "push", "--episodes", "1", "--model", str(digits), "--json", str(out)]
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "push:0" in err
+    assert not out.exists()
+    assert set(ALL_METHODS) >= {"model", "scripted"}

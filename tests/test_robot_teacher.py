@@ -9,6 +9,7 @@ from cvae_dmp.cli import load_dataset, main
 from cvae_dmp.robot.adapters import ENTRIES, ENV_NAMES, displacement, resolve
 from cvae_dmp.robot.demos import record, record_many, run_episode
 from cvae_dmp.robot.envs import ACTION_SCALE, CUBE_MASS, ENV_IDS, MAX_STEPS
+from cvae_dmp.robot.skills import split_strokes
 from cvae_dmp.robot.teacher import teacher_policy
 
 pytest.importorskip("panda_gym")
@@ -150,8 +151,13 @@ def test_record_shapes_context_and_npz_round_trip(tmp_path):
     assert {name: v.shape for name, v in data.context.items()} == {
         "object": (4, 3),
         "goal": (4, 3),
+        "object_moves": (4, 1),
+        "grip_changes": (4, 1),
         "steps": (4, 1),
     }
+    moves, grips = data.context["object_moves"][:, 0], data.context["grip_changes"][:, 0]
+    np.testing.assert_array_equal(grips[:2], 1.0)  # reach never closes the gripper
+    assert ((grips[2:] > 0) & (grips[2:] < moves[2:]) & (moves[2:] < 1)).all()
     adapter, task = resolve("pick_place")
     env = adapter.make(task)
     reset = adapter.read(env.reset(seed=5001)[0])
@@ -168,11 +174,12 @@ def test_record_shapes_context_and_npz_round_trip(tmp_path):
     assert main(["demos", "--env", "reach", "--env", "pick_place", "--per-task", "2",
                  "--seed", "5000", "--steps", "30", "--out", str(out)]) == 0  # fmt: skip
     loaded = load_dataset(str(out), "npz", None)
-    np.testing.assert_array_equal(loaded.trajectories, data.trajectories)
-    assert loaded.task_names == data.task_names
-    for name, values in data.context.items():
+    strokes = split_strokes(data)
+    np.testing.assert_array_equal(loaded.trajectories, strokes.trajectories)
+    assert loaded.task_names == strokes.task_names
+    for name, values in strokes.context.items():
         np.testing.assert_array_equal(loaded.context[name], values)
-        assert loaded.subset(["pick_place"]).context[name].shape[0] == 2
+        assert loaded.subset(["pick_place:0"]).context[name].shape[0] == 2
 
 
 def _idle(task: str):

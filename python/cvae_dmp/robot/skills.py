@@ -1,11 +1,11 @@
 """Skills: a task spec, the strokes its demonstrations show, and the strokes it plans.
 
 :func:`split_strokes` cuts each recorded demonstration (``(x, y, z, grip)`` with the context
-of :mod:`cvae_dmp.robot.demos`) into its strokes, at the events of its spec's waypoints
-(an entry starts to move, the gripper command changes), and resamples each to the demonstration's length: one data set of strokes
-named ``task:0``, ``task:1`` (``task`` alone for a single stroke), which the CVAE-DMP learns
-as its tasks. In the frame of its own start and goal every stroke of a task has the same
-shape across scenes (lift, travel, descend; push along a line; carry), which is what a DMP
+of :mod:`cvae_dmp.robot.demos`) into its strokes, at the events of its spec's waypoints (an
+entry starts to move, the gripper command changes), and resamples each to the
+demonstration's length: one data set of strokes named ``task:0``, ``task:1`` (``task`` alone
+for a single stroke), which the CVAE-DMP learns as its tasks. In the frame of its own start
+and goal every stroke of a task has the same shape across scenes (lift, travel, descend; push along a line; carry), which is what a DMP
 transfers to a new start and goal.
 
 :class:`Skill` learns from such strokes where each one ends relative to its anchor entry
@@ -153,9 +153,8 @@ def split_strokes(demos: Dataset, specs: Mapping[str, TaskSpec] = SPECS) -> Data
             label = len(names)
             names.append(name)
             for number, (i, cut) in enumerate(zip(rows, cuts, strict=True)):
-                strokes.append(
-                    _cut(demos.trajectories[i], cut[stroke] * last, cut[stroke + 1] * last, demos.n_steps)
-                )
+                begin, end = cut[stroke] * last, cut[stroke + 1] * last
+                strokes.append(_cut(demos.trajectories[i], begin, end, demos.n_steps))
                 labels.append(label)
                 for key, values in demos.context.items():
                     context[key].append(values[i])
@@ -274,7 +273,8 @@ def plan_strokes(
     -------
     list of ndarray, shape (n, L, 4), one per stroke
         Stroke ``j`` of a scene starts where stroke ``j - 1`` ends (the first at the end
-        effector) and ends at :meth:`Skill.goal`.
+        effector) and ends at :meth:`Skill.goal` (the model's and the line exactly, the plain
+        DMPs of ``"zero-force"`` and ``"single-demo"`` as close as their attractor gets).
 
     Raises
     ------
@@ -289,7 +289,7 @@ def plan_strokes(
             + ("" if model is None else f"; it has {list(model.task_names)}")
         )
     n_steps = skill.demos.shape[2]
-    dmp = model.dmp if model is not None else DMPConfig(n_dims=4, n_steps=n_steps, scaling="upright")
+    dmp = DMPConfig(n_dims=4, n_steps=n_steps, scaling="upright") if model is None else model.dmp
     frames = [scene_frame(entries, skill.spec) for entries in scenes]
     start = np.stack([np.append(e["ee"], skill.grips[0]) for e in scenes])
     nearest = [skill.nearest_demo(e) for e in scenes]
