@@ -5,8 +5,8 @@ of :mod:`cvae_dmp.robot.demos`) into its strokes, at the events of its spec's wa
 entry starts to move, the gripper command changes), and resamples each to the
 demonstration's length: one data set of strokes named ``task:0``, ``task:1`` (``task`` alone
 for a single stroke), which the CVAE-DMP learns as its tasks. In the frame of its own start
-and goal every stroke of a task has the same shape across scenes (lift, travel, descend; push along a line; carry), which is what a DMP
-transfers to a new start and goal.
+and goal every stroke of a task has the same shape across scenes (lift, travel, descend;
+push along a line; carry), which is what a DMP transfers to a new start and goal.
 
 :class:`Skill` learns from such strokes where each one ends relative to its anchor entry
 (in the spec's frame: the world axes, or the horizontal direction between two entries, so the
