@@ -205,30 +205,33 @@ def _scene(seed: int, env: str = "push") -> dict[str, np.ndarray]:
 
 
 @pytest.mark.parametrize("method", METHODS)
-def test_every_method_plans_a_chain_from_the_hand_through_the_waypoints(model, method):
+def test_every_method_plans_a_chain_from_the_hand_to_its_waypoints(model, method):
     skill = Skill.learn(model.demonstrations, spec_for("pick_place"))
     scenes = [_scene(s, "pick_place") for s in (1, 2)]
-    chain = plan_strokes(method, skill, scenes, model)
-    assert len(chain) == 3 and all(c.shape == (2, model.dmp.n_steps, 4) for c in chain)
+    plan = plan_strokes(method, skill, scenes, model)
+    goal_only = method in ("zero-force", "straight-line")
+    assert plan.ends == ((2,) if goal_only else (0, 1, 2))
+    assert all(c.shape == (2, model.dmp.n_steps, 4) for c in plan.strokes)
     for i, scene in enumerate(scenes):
-        np.testing.assert_allclose(chain[0][i, 0, :3], scene["ee"], atol=1e-12)
+        np.testing.assert_allclose(plan.strokes[0][i, 0, :3], scene["ee"], atol=1e-12)
         frame = scene_frame(scene, skill.spec)
-        for j, stroke in enumerate(chain):
-            goal = skill.goal(j, scene, frame)
-            if method in ("model", "straight-line"):
+        for j, (end, stroke) in enumerate(zip(plan.ends, plan.strokes, strict=True)):
+            goal = skill.goal(end, scene, frame)
+            if method in ("model",) or "straight-line" in method:
                 np.testing.assert_allclose(stroke[i, -1], goal, atol=1e-9)
             else:  # a plain DMP gets close to its goal in the run, not onto it
                 miss = np.linalg.norm(stroke[i, -1] - goal)
                 assert miss < 0.1 * max(np.linalg.norm(goal - stroke[i, 0]), 0.01)
             if j:
-                np.testing.assert_allclose(stroke[i, 0], chain[j - 1][i, -1], atol=1e-12)
-    if method == "straight-line":
-        steps = np.diff(chain[0][0], axis=0)
+                np.testing.assert_allclose(stroke[i, 0], plan.strokes[j - 1][i, -1], atol=1e-12)
+    first = plan.strokes[0]
+    if "straight-line" in method:
+        steps = np.diff(first[0], axis=0)
         np.testing.assert_allclose(steps, np.broadcast_to(steps[0], steps.shape), atol=1e-12)
-    if method == "zero-force":
-        goals = [skill.goal(1, e, scene_frame(e, skill.spec)) for e in scenes]
-        expected = rollout(np.zeros_like(chain[1]), chain[1][:, 0], np.array(goals), model.dmp)
-        np.testing.assert_allclose(chain[1], expected, atol=1e-12)
+    if "zero-force" in method:
+        goals = [skill.goal(plan.ends[0], e, scene_frame(e, skill.spec)) for e in scenes]
+        expected = rollout(np.zeros_like(first), first[:, 0], np.array(goals), model.dmp)
+        np.testing.assert_allclose(first, expected, atol=1e-12)
 
 
 def test_the_model_method_needs_a_model_of_the_strokes(model):
@@ -246,7 +249,7 @@ def test_the_model_method_needs_a_model_of_the_strokes(model):
 def test_the_executor_plays_the_chain_at_the_demo_pace_and_follows_a_moving_goal(model):
     skill = Skill.learn(model.demonstrations, spec_for("push"))
     scene = _scene(3)
-    chain = [c[0] for c in plan_strokes("straight-line", skill, [scene], model)]
+    chain = plan_strokes("straight-line-waypoints", skill, [scene], model).episode(0)
     executor = Executor(chain, skill, scene)
     entries = dict(scene)
     targets = []
@@ -272,8 +275,8 @@ def test_the_executor_plays_the_chain_at_the_demo_pace_and_follows_a_moving_goal
 def test_the_executor_waits_for_a_lagging_arm_but_not_forever(model):
     skill = Skill.learn(model.demonstrations, spec_for("reach"))
     scene = _scene(3, "reach")
-    (stroke,) = [c[0] for c in plan_strokes("straight-line", skill, [scene], model)]
-    executor = Executor([stroke], skill, scene, lag=0.02, patience=3)
+    plan = plan_strokes("straight-line", skill, [scene], model)
+    executor = Executor(plan.episode(0), skill, scene, plan.ends, lag=0.02, patience=3)
     stuck = dict(scene)  # the hand never moves
     ks = []
     for _ in range(8):
@@ -290,7 +293,8 @@ def test_the_executor_waits_for_a_lagging_arm_but_not_forever(model):
 
 @pytest.mark.parametrize("env", ["reach", "pick_place"])
 def test_runner_methods_side_by_side_on_the_same_seeds(model, env):
-    results = run_methods(env, ["model", "zero-force", "scripted"], 2, seed=7, model=model)
+    methods = ["model", "zero-force", "straight-line-waypoints", "scripted"]
+    results = run_methods(env, methods, 2, seed=7, model=model)
     for method, result in results.items():
         assert result["method"] == method and result["env"] == env
         assert [e["seed"] for e in result["episodes"]] == [7, 8]

@@ -36,6 +36,10 @@ class Executor:
         Where each stroke's goal lies in a scene, and the pace (ticks per stroke).
     scene : mapping of str to ndarray
         The observation entries at planning time (they fix the spec's frame).
+    ends : sequence of int, optional
+        The skill's waypoint each stroke ends at (:attr:`~cvae_dmp.robot.skills.Plan.ends`);
+        every waypoint in order by default. A stroke that spans several waypoints takes
+        their ticks together.
     lag : float
         The phase waits while the hand is farther than this from the DMP position (m).
     patience : int
@@ -47,17 +51,25 @@ class Executor:
         strokes: Sequence[np.ndarray],
         skill: Skill,
         scene: Entries,
+        ends: Sequence[int] | None = None,
         lag: float = 0.02,
         patience: int = 3,
     ) -> None:
         strokes = [np.asarray(s, dtype=np.float64) for s in strokes]
-        if len(strokes) != len(skill.names):
-            raise ValueError(f"strokes: expected {len(skill.names)}, got {len(strokes)}")
-        self.skill = skill
+        ends = tuple(range(len(skill.names))) if ends is None else tuple(ends)
+        if len(strokes) != len(ends) or list(ends) != sorted(set(ends)):
+            raise ValueError(f"strokes: {len(strokes)} strokes for the waypoints {list(ends)}")
+        self.skill, self.ends = skill, ends
         self.frame = scene_frame(scene, skill.spec)
         self.config = DMPConfig(n_dims=4, n_steps=strokes[0].shape[0], scaling="none")
         self.forces = [inverse_dynamics(s, self.config) for s in strokes]
-        self.offsets = [s[-1] - skill.goal(j, scene, self.frame) for j, s in enumerate(strokes)]
+        self.offsets = [
+            s[-1] - skill.goal(j, scene, self.frame) for j, s in zip(ends, strokes, strict=True)
+        ]
+        begins = (-1, *ends[:-1])
+        self.ticks = [
+            float(skill.ticks[b + 1 : e + 1].sum()) for b, e in zip(begins, ends, strict=True)
+        ]
         self.lag, self.patience = float(lag), int(patience)
         self.stroke = 0
         self.y, self.z = strokes[0][0].copy(), np.zeros(4)
@@ -86,11 +98,12 @@ class Executor:
         self.path.append(ee.copy())
         if self.k >= self.last and not self.done:
             self.stroke, self.k, self.clock = self.stroke + 1, 0, 0.0
-        goal = self.skill.goal(self.stroke, entries, self.frame) + self.offsets[self.stroke]
+        waypoint = self.ends[self.stroke]
+        goal = self.skill.goal(waypoint, entries, self.frame) + self.offsets[self.stroke]
         lagging = np.linalg.norm(ee - self.y[:3]) > self.lag and self.waited < self.patience
         self.waited = self.waited + 1 if lagging else 0
         if not self.done and not lagging:
-            rate = self.last / max(float(self.skill.ticks[self.stroke]), 1.0)
+            rate = self.last / max(self.ticks[self.stroke], 1.0)
             self.clock = min(self.clock + rate, float(self.last))
             advance = int(self.clock) - self.k
             if advance > 0:

@@ -19,12 +19,14 @@ of the ablation:
 ``single-demo``
     The strokes of the demonstration whose scene is nearest, as DMPs mapped onto the new
     starts and goals.
-``zero-force``
-    The plain attractor from each start to its goal (the DMP with its force set to 0).
-``straight-line``
-    The straight line from each start to its goal at constant speed.
+``zero-force``, ``straight-line``
+    The plain attractor (the DMP with its force set to 0), or the straight line at constant
+    speed, from the start to the goal: one stroke, none of the learned waypoints.
+``zero-force-waypoints``, ``straight-line-waypoints``
+    The same through every learned waypoint: the model's strokes with their shapes taken out.
 
-Every method shares the strokes' starts, goals, grips and pace: only their shape differs.
+All share the learned waypoints' places, grips and pace: the ``-waypoints`` variants and
+``single-demo`` differ from ``model`` in the shape of the strokes alone.
 """
 
 from __future__ import annotations
@@ -40,10 +42,17 @@ from cvae_dmp.dynamics import DMPConfig, fit_weights, forcing, rollout
 from cvae_dmp.model import CVAEDMP
 from cvae_dmp.robot.tasks import SPECS, TaskSpec
 
-__all__ = ["METHODS", "Skill", "plan_strokes", "scene_frame", "split_strokes"]
+__all__ = ["METHODS", "Plan", "Skill", "plan_strokes", "scene_frame", "split_strokes"]
 
 #: The methods that plan strokes (the ``scripted`` teacher is run without strokes).
-METHODS = ("model", "single-demo", "zero-force", "straight-line")
+METHODS = (
+    "model",
+    "single-demo",
+    "zero-force",
+    "straight-line",
+    "zero-force-waypoints",
+    "straight-line-waypoints",
+)
 
 Entries = Mapping[str, np.ndarray]
 
@@ -254,14 +263,36 @@ class Skill:
         return int(np.argmin(np.linalg.norm(self.scenes - scene, axis=1)))
 
 
+@dataclass(frozen=True)
+class Plan:
+    """The planned strokes of a batch of episodes.
+
+    Attributes
+    ----------
+    strokes : tuple of ndarray, shape (n, L, 4)
+        In order; stroke ``j`` of a scene starts where stroke ``j - 1`` ends (the first at
+        the end effector).
+    ends : tuple of int
+        The waypoint (index into the skill's strokes) each stroke ends at.
+    """
+
+    strokes: tuple[np.ndarray, ...]
+    ends: tuple[int, ...]
+
+    def episode(self, index: int) -> list[np.ndarray]:
+        """The strokes ``(L, 4)`` of one episode."""
+        return [stroke[index] for stroke in self.strokes]
+
+
 def plan_strokes(
     method: str, skill: Skill, scenes: Sequence[Entries], model: CVAEDMP | None = None
-) -> list[np.ndarray]:
-    """The chain of world strokes of a batch of scenes, by one method (see the module).
+) -> Plan:
+    """The world strokes of a batch of scenes, by one method (see the module).
 
     Parameters
     ----------
-    method : {"model", "single-demo", "zero-force", "straight-line"}
+    method : str
+        One of :data:`METHODS`.
     skill : Skill
     scenes : sequence of mapping, length n
         The observation entries of each episode at reset.
@@ -271,10 +302,10 @@ def plan_strokes(
 
     Returns
     -------
-    list of ndarray, shape (n, L, 4), one per stroke
-        Stroke ``j`` of a scene starts where stroke ``j - 1`` ends (the first at the end
-        effector) and ends at :meth:`Skill.goal` (the model's and the line exactly, the plain
-        DMPs of ``"zero-force"`` and ``"single-demo"`` as close as their attractor gets).
+    Plan
+        Strokes end at :meth:`Skill.goal` of their waypoint (the model's and the lines
+        exactly, the plain DMPs as close as their attractor gets in the run). ``"zero-force"``
+        and ``"straight-line"`` go to the last waypoint (the goal) only.
 
     Raises
     ------
@@ -293,19 +324,22 @@ def plan_strokes(
     frames = [scene_frame(entries, skill.spec) for entries in scenes]
     start = np.stack([np.append(e["ee"], skill.grips[0]) for e in scenes])
     nearest = [skill.nearest_demo(e) for e in scenes]
-    chain = []
-    for stroke, name in enumerate(skill.names):
+    last = len(skill.names) - 1
+    ends = (last,) if method in ("zero-force", "straight-line") else tuple(range(last + 1))
+    shape = method.removesuffix("-waypoints")
+    strokes = []
+    for stroke in ends:
         goal = np.stack([skill.goal(stroke, e, f) for e, f in zip(scenes, frames, strict=True)])
-        if method == "straight-line":
+        if shape == "straight-line":
             t = np.linspace(0.0, 1.0, n_steps)[None, :, None]
             y = start[:, None] + t * (goal - start)[:, None]
-        elif method == "zero-force":
+        elif shape == "zero-force":
             y = rollout(np.zeros((len(scenes), n_steps, 4)), start, goal, dmp)
-        elif method == "single-demo":
+        elif shape == "single-demo":
             demos = skill.demos[stroke, nearest]
             y = rollout(forcing(fit_weights(demos, dmp), dmp, start, goal), start, goal, dmp)
         else:
-            y = model.generate(name, start, goal, sample=False).positions
-        chain.append(y)
+            y = model.generate(skill.names[stroke], start, goal, sample=False).positions
+        strokes.append(y)
         start = y[:, -1]
-    return chain
+    return Plan(tuple(strokes), ends)
