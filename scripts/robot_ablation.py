@@ -1,0 +1,82 @@
+"""The robot results: the learned model and its ablations, every environment, one run.
+
+For each environment family it records the teacher's demonstrations (10 per task, seeds
+from ``cvae_dmp.robot.runner.DEMO_SEED``), trains one CVAE-DMP on all their strokes, and runs
+every method of ``cvae-dmp robot`` on the same held-out seeds with the same executor. It
+writes ``<out>/<env>.json`` (the ``cvae-dmp robot --method ...`` JSON), ``<out>/ablation.md``
+(the table of the docs) and a figure of executed paths per environment in ``--figures``.
+
+    python scripts/robot_ablation.py --episodes 50 --model-episodes 200 100
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+from cvae_dmp.robot.runner import ALL_METHODS, FAMILY_ENVS, run_methods, train_skills
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--episodes", type=int, default=50, help="seeds per method")
+    parser.add_argument(
+        "--model-episodes",
+        type=int,
+        nargs=2,
+        default=(200, 100),
+        metavar=("OURS", "PANDA"),
+        help="seeds of the learned model's own rows (ours, panda-gym)",
+    )
+    parser.add_argument("--seed", type=int, default=0, help="the first evaluated seed")
+    parser.add_argument("--families", nargs="+", default=list(FAMILY_ENVS))
+    parser.add_argument("--out", default="results/robot")
+    parser.add_argument("--figures", default="docs/figures/robot")
+    args = parser.parse_args()
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    rows = []
+    for family in args.families:
+        begin = time.perf_counter()
+        model = train_skills(family, progress=True)
+        train_s = time.perf_counter() - begin
+        for env in FAMILY_ENVS[family]:
+            figures = Path(args.figures) / env
+            results = run_methods(
+                env, ALL_METHODS, args.episodes, args.seed, model, figures, progress=True
+            )
+            long = args.model_episodes[family != "table"]
+            results["model"] = run_methods(env, ["model"], long, args.seed, model)["model"]
+            (out / f"{env}.json").write_text(
+                json.dumps({"env": env, "train_s": train_s, "methods": results}, indent=2) + "\n"
+            )
+            rows.append((env, results))
+            print(env, {m: round(r["success_rate"], 3) for m, r in results.items()})
+    (out / "ablation.md").write_text(_table(rows, args))
+
+
+def _table(rows: list, args: argparse.Namespace) -> str:
+    head = "| env | " + " | ".join(ALL_METHODS) + " |"
+    lines = [
+        f"Success rate (mean steps) on seeds {args.seed}-: the learned model on "
+        f"{args.model_episodes[0]} (ours) / {args.model_episodes[1]} (panda-gym) seeds, every "
+        f"other method on {args.episodes}. `python scripts/robot_ablation.py`.",
+        "",
+        head,
+        "|" + "---|" * (len(ALL_METHODS) + 1),
+    ]
+    for env, results in rows:
+        cells = [
+            f"{100 * results[m]['success_rate']:.0f}% ({results[m]['mean_steps']:.1f})"
+            for m in ALL_METHODS
+        ]
+        lines.append(f"| {env} | " + " | ".join(cells) + " |")
+    plan = {env: f"{results['model']['plan_ms']:.1f}" for env, results in rows}
+    lines += ["", f"Planning time of the model per episode (ms, batched): {plan}", ""]
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    main()
