@@ -287,12 +287,11 @@ def _episode(
             done = terminated or truncated
     finally:
         environment.close()
-    error = np.linalg.norm(np.asarray(obs["achieved_goal"]) - np.asarray(obs["desired_goal"]))
     record = {
         "seed": seed,
         "success": bool(adapter.success(info)),
         "steps": steps,
-        "final_error": float(error),
+        "final_error": adapter.goal_distance(obs, info),
     }
     return record, np.array(path)
 

@@ -101,6 +101,12 @@ class Adapter(abc.ABC):
     def success(self, info: dict) -> bool:
         """Whether the step (or reset) that returned ``info`` reached the goal."""
 
+    def goal_distance(self, obs: dict[str, np.ndarray], info: dict) -> float:
+        """How far the episode is from its goal (m): ``achieved_goal`` to ``desired_goal``
+        of a goal-conditioned observation."""
+        achieved, desired = np.asarray(obs["achieved_goal"]), np.asarray(obs["desired_goal"])
+        return float(np.linalg.norm(achieved - desired))
+
 
 def displacement(target: np.ndarray, ee: np.ndarray, scale: float) -> np.ndarray:
     """The end-effector part of an action that moves ``ee`` towards ``target``.
