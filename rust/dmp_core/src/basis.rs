@@ -3,7 +3,7 @@
 use nalgebra::DMatrix;
 
 use crate::config::DmpConfig;
-use crate::error::Result;
+use crate::error::{DmpError, Result};
 use crate::phase::phase;
 use crate::{real, Real};
 
@@ -61,9 +61,24 @@ pub struct ForcingBasis<T: Real> {
 
 impl<T: Real> ForcingBasis<T> {
     /// Validates `config` and computes its matrices.
+    ///
+    /// A basis that is not finite (centres that underflow or coincide, so that widths or
+    /// normalising sums are infinite or zero) is a configuration error naming `alpha_x`.
     pub fn new(config: &DmpConfig) -> Result<Self> {
         config.validate()?;
         let design = forcing_design::<T>(config);
+        if !design.iter().all(|v| v.is_finite()) {
+            return Err(DmpError::Config {
+                field: "alpha_x",
+                message: format!(
+                    "gives a basis that is not finite: alpha_x * run_time / tau = {} spreads \
+                     {} centres over phases down to exp(-{0}), which underflow or coincide; \
+                     lower alpha_x or n_basis",
+                    config.alpha_x * config.run_time / config.tau,
+                    config.n_basis
+                ),
+            });
+        }
         let normal = design.tr_mul(&design);
         Ok(ForcingBasis {
             config: config.clone(),

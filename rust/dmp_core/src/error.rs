@@ -18,6 +18,15 @@ pub enum DmpError {
     /// A problem without a unique solution (singular frame, failed factorisation).
     #[error("{0}")]
     Singular(String),
+    /// An integer argument (an index, a count) is outside the range it may take.
+    #[error("{name}: {message}")]
+    OutOfRange { name: &'static str, message: String },
+    /// Finite inputs gave a result that overflowed to infinity or became NaN.
+    #[error(
+        "{name}: the result overflowed or is not finite for these (finite) inputs; \
+         rescale them towards order one"
+    )]
+    NonFiniteResult { name: &'static str },
 }
 
 /// Result type of the crate.
@@ -49,6 +58,15 @@ pub(crate) fn check_finite<T: crate::Real>(name: &'static str, values: &[T]) -> 
         Ok(())
     } else {
         Err(DmpError::NonFinite { name })
+    }
+}
+
+/// Checks that every value of a result is finite.
+pub(crate) fn check_result<T: crate::Real>(name: &'static str, values: Vec<T>) -> Result<Vec<T>> {
+    if values.iter().all(|v| v.is_finite()) {
+        Ok(values)
+    } else {
+        Err(DmpError::NonFiniteResult { name })
     }
 }
 

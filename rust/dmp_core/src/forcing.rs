@@ -8,7 +8,7 @@ use nalgebra::{DMatrix, DMatrixView, DMatrixViewMut};
 
 use crate::basis::ForcingBasis;
 use crate::config::DmpConfig;
-use crate::error::{check_array, DmpError, Result};
+use crate::error::{check_array, check_result, DmpError, Result};
 use crate::frame;
 use crate::parallel::for_each_trajectory;
 use crate::rollout::{batch_size, inverse_dynamics};
@@ -110,7 +110,7 @@ pub fn forcing<T: Real>(
             });
         },
     );
-    Ok(force)
+    check_result("force", force)
 }
 
 /// Gradients of a loss through [`forcing`]: weights `(B, d, N)`, y0 and goal `(B, d)`.
@@ -191,9 +191,9 @@ pub fn forcing_vjp<T: Real>(
         .collect();
     let y0 = goal.iter().map(|g| -*g).collect();
     Ok(ForcingGradients {
-        weights: grad_weights,
-        y0,
-        goal,
+        weights: check_result("grad weights", grad_weights)?,
+        y0: check_result("grad y0", y0)?,
+        goal: check_result("grad goal", goal)?,
     })
 }
 
@@ -264,5 +264,5 @@ pub fn fit_weights<T: Real>(
             cholesky.solve_mut(&mut w);
         },
     );
-    Ok(weights)
+    check_result("weights", weights)
 }

@@ -2,11 +2,13 @@
 //!
 //! Every function takes C-contiguous float32 or float64 arrays of one dtype (the Python
 //! package converts and checks ranks), runs the numerics with the GIL released, and maps
-//! every error of the crate to `ValueError`.
+//! each variant of [`DmpError`] to its own exception of the hierarchy rooted at
+//! `cvae_dmp.CvaeDmpError` (a `ValueError`), defined here and re-exported by the package.
 
 use numpy::{
     Element, IntoPyArray, PyArrayDyn, PyArrayMethods, PyReadonlyArrayDyn, PyUntypedArrayMethods,
 };
+use pyo3::create_exception;
 use pyo3::exceptions::{PyTypeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyTuple;
@@ -19,9 +21,72 @@ use crate::rollout::{OutputGradients, RolloutInput, StepInput};
 use crate::via::ViaInput;
 use crate::Real;
 
+create_exception!(
+    cvae_dmp,
+    CvaeDmpError,
+    PyValueError,
+    "The base of every error cvae_dmp raises for bad input (a ValueError)."
+);
+create_exception!(
+    cvae_dmp,
+    ConfigError,
+    CvaeDmpError,
+    "A configuration field or option out of its domain (sizes, gains, stability)."
+);
+create_exception!(
+    cvae_dmp,
+    ShapeError,
+    CvaeDmpError,
+    "An array argument of the wrong shape, length or memory layout."
+);
+create_exception!(
+    cvae_dmp,
+    DataError,
+    CvaeDmpError,
+    "Input values (arrays, data files) that cannot be used as they are."
+);
+create_exception!(
+    cvae_dmp,
+    NonFiniteError,
+    DataError,
+    "An input array that holds NaN or an infinity."
+);
+create_exception!(
+    cvae_dmp,
+    SingularError,
+    DataError,
+    "A problem without a unique solution (a singular frame: a goal equal to its start)."
+);
+create_exception!(
+    cvae_dmp,
+    OutOfRangeError,
+    DataError,
+    "An integer argument (an index, a count) outside the range it may take."
+);
+create_exception!(
+    cvae_dmp,
+    NonFiniteResultError,
+    DataError,
+    "Finite inputs whose result overflowed or is not finite."
+);
+create_exception!(
+    cvae_dmp,
+    ModelFileError,
+    CvaeDmpError,
+    "A model file that cannot be read or whose content is inconsistent."
+);
+
 impl From<DmpError> for PyErr {
     fn from(err: DmpError) -> PyErr {
-        PyValueError::new_err(err.to_string())
+        let message = err.to_string();
+        match err {
+            DmpError::Config { .. } => ConfigError::new_err(message),
+            DmpError::Shape { .. } => ShapeError::new_err(message),
+            DmpError::NonFinite { .. } => NonFiniteError::new_err(message),
+            DmpError::Singular(_) => SingularError::new_err(message),
+            DmpError::OutOfRange { .. } => OutOfRangeError::new_err(message),
+            DmpError::NonFiniteResult { .. } => NonFiniteResultError::new_err(message),
+        }
     }
 }
 
@@ -38,9 +103,9 @@ impl Config {
     #[new]
     #[allow(clippy::too_many_arguments)]
     fn new(
-        n_dims: i64,
-        n_basis: i64,
-        n_steps: i64,
+        n_dims: &Bound<'_, PyAny>,
+        n_basis: &Bound<'_, PyAny>,
+        n_steps: &Bound<'_, PyAny>,
         alpha_z: f64,
         beta_z: f64,
         alpha_x: f64,
@@ -67,15 +132,19 @@ impl Config {
     }
 }
 
-/// A non-negative count from Python; the error names the field.
-fn count(field: &'static str, value: i64) -> PyResult<usize> {
-    usize::try_from(value).map_err(|_| {
-        DmpError::Config {
-            field,
-            message: format!("must be a positive integer, got {value}"),
-        }
-        .into()
-    })
+/// A non-negative count from a Python integer; a `ConfigError` names the field.
+fn count(field: &'static str, value: &Bound<'_, PyAny>) -> PyResult<usize> {
+    value
+        .extract::<u64>()
+        .ok()
+        .and_then(|v| usize::try_from(v).ok())
+        .ok_or_else(|| {
+            DmpError::Config {
+                field,
+                message: format!("must be a non-negative integer, got {value}"),
+            }
+            .into()
+        })
 }
 
 /// A float element type of the Python package, with its precomputed basis.
@@ -136,7 +205,7 @@ fn read_optional<'py, T: Float>(
 fn values<'a, T: Float>(array: &'a PyReadonlyArrayDyn<'_, T>, name: &str) -> PyResult<&'a [T]> {
     array
         .as_slice()
-        .map_err(|_| PyValueError::new_err(format!("{name}: must be C-contiguous")))
+        .map_err(|_| ShapeError::new_err(format!("{name}: must be C-contiguous")))
 }
 
 fn optional_values<'a, T: Float>(
@@ -154,7 +223,7 @@ fn batch_of<T: Float>(
 ) -> PyResult<usize> {
     match array.shape() {
         [batch, ..] if array.ndim() == rank => Ok(*batch),
-        shape => Err(PyValueError::new_err(format!(
+        shape => Err(ShapeError::new_err(format!(
             "{name}: expected {rank} dimensions, got shape {shape:?}"
         ))),
     }
@@ -350,7 +419,7 @@ fn step_typed<'py, T: Float>(
         y: values(&y, "y")?,
         z: values(&z, "z")?,
         k: k.as_slice()
-            .map_err(|_| PyValueError::new_err("k: must be C-contiguous"))?,
+            .map_err(|_| ShapeError::new_err("k: must be C-contiguous"))?,
         force: values(&force, "force")?,
         goal: values(&goal, "goal")?,
         scale: optional_values(&scale, "scale")?,
@@ -489,7 +558,7 @@ fn via_typed<'py, T: Float>(
     let grad = read_optional::<T>(grad, "grad")?;
     let (ys, ps) = (y.shape().to_vec(), points.shape().to_vec());
     if ys.len() != 3 || ps.len() != 3 {
-        return Err(PyValueError::new_err(
+        return Err(ShapeError::new_err(
             "y must be (B, L, d) and points (P, M, d)",
         ));
     }
@@ -540,6 +609,19 @@ fn via_point_distance_vjp<'py>(
 
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    let py = m.py();
+    m.add("CvaeDmpError", py.get_type::<CvaeDmpError>())?;
+    m.add("ConfigError", py.get_type::<ConfigError>())?;
+    m.add("ShapeError", py.get_type::<ShapeError>())?;
+    m.add("DataError", py.get_type::<DataError>())?;
+    m.add("NonFiniteError", py.get_type::<NonFiniteError>())?;
+    m.add("SingularError", py.get_type::<SingularError>())?;
+    m.add("OutOfRangeError", py.get_type::<OutOfRangeError>())?;
+    m.add(
+        "NonFiniteResultError",
+        py.get_type::<NonFiniteResultError>(),
+    )?;
+    m.add("ModelFileError", py.get_type::<ModelFileError>())?;
     m.add_class::<Config>()?;
     m.add_function(wrap_pyfunction!(phase, m)?)?;
     m.add_function(wrap_pyfunction!(basis, m)?)?;

@@ -5,7 +5,7 @@
 //! of the main array and every other array is checked against it.
 
 use crate::config::DmpConfig;
-use crate::error::{check_array, check_finite, DmpError, Result};
+use crate::error::{check_array, check_finite, check_result, DmpError, Result};
 use crate::parallel::for_each_trajectory;
 use crate::{real, Real};
 
@@ -241,8 +241,8 @@ pub fn rollout<T: Real>(
         in_lane_blocks(count * d, &mut kernel);
     });
     Ok(Trajectories {
-        y,
-        z: with_z.then_some(z),
+        y: check_result("y", y)?,
+        z: with_z.then(|| check_result("z", z)).transpose()?,
     })
 }
 
@@ -283,7 +283,7 @@ pub fn inverse_dynamics<T: Real>(
         let (end, before) = (len - d, len - 2 * d);
         f.copy_within(before..end, end);
     });
-    Ok(force)
+    check_result("force", force)
 }
 
 /// States of a batch being executed step by step.
@@ -311,6 +311,38 @@ pub struct StepState<T> {
     pub k: Vec<u64>,
 }
 
+/// The most state updates (`n_steps * B * d`) one [`step`] call may run: about a second,
+/// since a call cannot be interrupted.
+pub const MAX_STEP_UPDATES: u64 = 1_000_000_000;
+
+/// The largest sample index a state may reach (`i64::MAX`, so that indices convert to int64).
+pub const MAX_STEP_INDEX: u64 = i64::MAX as u64;
+
+/// Checks `n_steps` against [`MAX_STEP_UPDATES`] and every `k + n_steps` against
+/// [`MAX_STEP_INDEX`].
+fn check_step_counts(k: &[u64], n_steps: u64, lanes: usize) -> Result<()> {
+    let limit = MAX_STEP_UPDATES / (lanes.max(1) as u64);
+    if n_steps > limit {
+        return Err(DmpError::OutOfRange {
+            name: "n_steps",
+            message: format!(
+                "at most {limit} steps per call for {lanes} states x dimensions \
+                 ({MAX_STEP_UPDATES} updates), got {n_steps}; call step repeatedly"
+            ),
+        });
+    }
+    match k.iter().position(|&k| k > MAX_STEP_INDEX - n_steps) {
+        None => Ok(()),
+        Some(b) => Err(DmpError::OutOfRange {
+            name: "k",
+            message: format!(
+                "k[{b}] = {} plus n_steps = {n_steps} exceeds the largest index {MAX_STEP_INDEX}",
+                k[b]
+            ),
+        }),
+    }
+}
+
 /// Advances every state by `n_steps` steps of the recurrence (closed-loop execution).
 pub fn step<T: Real>(
     config: &DmpConfig,
@@ -334,6 +366,7 @@ pub fn step<T: Real>(
             ),
         });
     }
+    check_step_counts(input.k, n_steps, batch * d)?;
     let gains = StepGains::<T>::new(config);
     let ones = vec![T::one(); d];
     let last_force = (config.n_steps - 2) as u64;
@@ -343,7 +376,7 @@ pub fn step<T: Real>(
         let force = &input.force[b * len..(b + 1) * len];
         let goal = &input.goal[b * d..(b + 1) * d];
         let scale = rows(input.scale, &ones, b, 1, d);
-        for k in input.k[b]..input.k[b].saturating_add(n_steps) {
+        for k in input.k[b]..input.k[b] + n_steps {
             for j in 0..d {
                 let f = if k <= last_force {
                     scale[j] * force[k as usize * d + j]
@@ -355,8 +388,12 @@ pub fn step<T: Real>(
             }
         }
     });
-    let k = input.k.iter().map(|k| k.saturating_add(n_steps)).collect();
-    Ok(StepState { y, z, k })
+    let k = input.k.iter().map(|k| k + n_steps).collect();
+    Ok(StepState {
+        y: check_result("y", y)?,
+        z: check_result("z", z)?,
+        k,
+    })
 }
 
 /// Gradients of a loss through [`rollout`]: force `(B, L, d)`; y0, z0, goal, scale `(B, d)`.
@@ -483,10 +520,10 @@ pub fn rollout_adjoint<T: Real>(
             .collect()
     };
     Ok(RolloutGradients {
-        y0: column(0),
-        z0: column(1),
-        goal: column(2),
-        scale: column(3),
-        force: grad_force,
+        y0: check_result("grad y0", column(0))?,
+        z0: check_result("grad z0", column(1))?,
+        goal: check_result("grad goal", column(2))?,
+        scale: check_result("grad scale", column(3))?,
+        force: check_result("grad force", grad_force)?,
     })
 }

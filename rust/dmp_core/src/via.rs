@@ -1,7 +1,7 @@
 //! Minimum distance from points to a trajectory's polyline (point-to-segment), and its
 //! gradient.
 
-use crate::error::{check_finite, DmpError, Result};
+use crate::error::{check_finite, check_result, DmpError, Result};
 use crate::parallel::for_each_trajectory;
 use crate::Real;
 
@@ -67,7 +67,7 @@ impl<T: Real> ViaInput<'_, T> {
 /// parameter `t` in [0, 1] along `[y[k], y[k+1]]`, and the squared distance.
 fn closest_segment<T: Real>(y: &[T], p: &[T]) -> (usize, T, T) {
     let d = p.len();
-    let mut best = (0, T::zero(), T::max_value().unwrap_or_else(T::one));
+    let mut best = (0, T::zero(), T::zero());
     for (k, pair) in y.windows(2 * d).step_by(d).enumerate() {
         let (a, b) = pair.split_at(d);
         let (mut along, mut length2) = (T::zero(), T::zero());
@@ -86,7 +86,8 @@ fn closest_segment<T: Real>(y: &[T], p: &[T]) -> (usize, T, T) {
             let q = a[j] + t * (b[j] - a[j]);
             dist2 += (p[j] - q) * (p[j] - q);
         }
-        if dist2 < best.2 {
+        // The first segment always counts, so that an overflow to infinity shows.
+        if dist2 < best.2 || k == 0 {
             best = (k, t, dist2);
         }
     }
@@ -113,7 +114,7 @@ pub fn via_point_distance<T: Real>(input: &ViaInput<T>) -> Result<Vec<T>> {
             *value = closest_segment(y, input.point(b, i)).2.sqrt();
         }
     });
-    Ok(out)
+    check_result("distance", out)
 }
 
 /// Gradients of a loss through [`via_point_distance`]: trajectories `(B, L, d)` and points
@@ -154,8 +155,8 @@ pub fn via_point_distance_vjp<T: Real>(input: &ViaInput<T>, grad: &[T]) -> Resul
         }
     });
     Ok(ViaGradients {
-        y: grad_y,
-        points: grad_points,
+        y: check_result("grad y", grad_y)?,
+        points: check_result("grad points", grad_points)?,
     })
 }
 

@@ -11,11 +11,13 @@ use dmp_core::{DmpConfig, DmpError, Scaling};
 use nalgebra::DVector;
 use proptest::prelude::*;
 
+/// A configuration with `dt <= 0.05`, well inside the stability bound of the default gains.
 fn config(n_steps: usize, n_dims: usize, scaling: Scaling) -> DmpConfig {
     DmpConfig {
         n_steps,
         n_dims,
         n_basis: 12,
+        run_time: (0.05 * (n_steps - 1) as f64).min(1.0),
         scaling,
         ..Default::default()
     }
@@ -244,6 +246,7 @@ fn a_singular_frame_is_an_error() {
     let c = DmpConfig {
         scaling: Scaling::Paper,
         n_steps: 5,
+        run_time: 0.2,
         ..Default::default()
     };
     let y = [0.0, 0.0, 0.5, 0.1, 0.7, 0.2, 0.9, 0.1, 1.0, 0.0];

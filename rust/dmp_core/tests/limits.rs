@@ -1,0 +1,107 @@
+//! Limits of the entry points: a basis that is not finite, bounded step counts and indices,
+//! and results that overflow, all reported as errors.
+
+use dmp_core::basis::ForcingBasis;
+use dmp_core::forcing::fit_weights;
+use dmp_core::rollout::{rollout, step, RolloutInput, StepInput, MAX_STEP_INDEX};
+use dmp_core::via::{via_point_distance, ViaInput};
+use dmp_core::{DmpConfig, DmpError};
+
+/// A demonstration `(L, 2)` from (0, 0) to (1, 0.5) with a bend.
+fn demo(l: usize, factor: f64) -> Vec<f64> {
+    (0..l)
+        .flat_map(|k| {
+            let t = k as f64 / (l - 1) as f64;
+            [t * factor, (0.5 * t + (3.0 * t).sin() * 0.2) * factor]
+        })
+        .collect()
+}
+
+#[test]
+fn a_basis_that_is_not_finite_names_alpha_x() {
+    let c = DmpConfig {
+        alpha_x: 1000.0,
+        ..Default::default()
+    };
+    match ForcingBasis::<f64>::new(&c) {
+        Err(DmpError::Config { field, .. }) => assert_eq!(field, "alpha_x"),
+        other => panic!("expected an alpha_x error, got {other:?}"),
+    }
+}
+
+#[test]
+fn fitted_weights_that_overflow_are_an_error() {
+    let c = DmpConfig::default();
+    let basis = ForcingBasis::<f64>::new(&c).unwrap();
+    assert!(fit_weights(&basis, &demo(c.n_steps, 1.0), 1e-8).is_ok());
+    for factor in [1e300, 1e-170] {
+        assert!(matches!(
+            fit_weights(&basis, &demo(c.n_steps, factor), 1e-8),
+            Err(DmpError::NonFiniteResult { name: "weights" })
+        ));
+    }
+}
+
+#[test]
+fn a_rollout_that_overflows_is_an_error() {
+    let c = DmpConfig::default();
+    let force = vec![1e300; c.n_steps * 2];
+    let (ends, scale) = ([0.0, 0.0], [1e10, 1e10]);
+    let input = RolloutInput {
+        force: &force,
+        y0: &ends,
+        goal: &ends,
+        z0: None,
+        scale: Some(&scale),
+    };
+    assert!(matches!(
+        rollout(&c, &input, false),
+        Err(DmpError::NonFiniteResult { name: "y" })
+    ));
+}
+
+#[test]
+fn a_distance_that_overflows_is_an_error_not_a_saturated_value() {
+    let y = [0.0, 0.0, 1.0, 0.0];
+    let points = [1e300, 1e300];
+    let input = ViaInput {
+        y: &y,
+        n_steps: 2,
+        n_dims: 2,
+        points: &points,
+        n_points: 1,
+    };
+    assert!(matches!(
+        via_point_distance(&input),
+        Err(DmpError::NonFiniteResult { name: "distance" })
+    ));
+}
+
+#[test]
+fn step_counts_and_indices_are_bounded() {
+    let c = DmpConfig::default();
+    let force = vec![0.0; c.n_steps * 2];
+    let (y, z, goal) = ([0.0, 0.0], [0.0, 0.0], [1.0, 1.0]);
+    let (first, wrapping, near_end) = ([0u64], [1u64 << 63], [MAX_STEP_INDEX - 3]);
+    let at = |k| StepInput {
+        y: &y,
+        z: &z,
+        k,
+        force: &force,
+        goal: &goal,
+        scale: None,
+    };
+    assert!(matches!(
+        step(&c, &at(&first), 10u64.pow(13)),
+        Err(DmpError::OutOfRange {
+            name: "n_steps",
+            ..
+        })
+    ));
+    assert!(matches!(
+        step(&c, &at(&wrapping), 1),
+        Err(DmpError::OutOfRange { name: "k", .. })
+    ));
+    let last = step(&c, &at(&near_end), 3).unwrap();
+    assert_eq!(last.k, vec![MAX_STEP_INDEX]);
+}
