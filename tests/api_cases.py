@@ -20,7 +20,7 @@ from cvae_dmp import (
 from helpers import random_walk
 
 B, L, D, N, M = 3, 12, 2, 6, 4
-CFG = DMPConfig(n_dims=D, n_basis=N, n_steps=L)
+CFG = DMPConfig(n_dims=D, n_basis=N, n_steps=L, run_time=0.5)  # dt * alpha_z = 1.14: stable
 
 ARGS = {
     "rollout": {"force": "BLd", "y0": "Bd", "goal": "Bd", "z0": "Bd", "scale": "Bd"},

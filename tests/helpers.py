@@ -6,15 +6,17 @@ import numpy as np
 import reference as ref
 import torch
 
-# Configurations exercised by the comparisons: every scaling, odd sizes, non-default gains.
+# Configurations exercised by the comparisons: every scaling, odd sizes, non-default gains;
+# all stable (dt * alpha_z / tau below the bound of docs/dynamics.md), so the few-step ones
+# run for a short time.
 CONFIGS = [
     {"n_dims": 2, "n_basis": 50, "n_steps": 100, "scaling": "similarity"},
     {"n_dims": 2, "n_basis": 50, "n_steps": 100, "scaling": "paper"},
     {"n_dims": 2, "n_basis": 50, "n_steps": 100, "scaling": "none"},
     {"n_dims": 1, "n_basis": 7, "n_steps": 33, "scaling": "similarity", "tau": 0.7},
     {"n_dims": 3, "n_basis": 20, "n_steps": 64, "scaling": "paper", "alpha_z": 40.0},
-    {"n_dims": 3, "n_basis": 2, "n_steps": 2, "scaling": "none", "beta_z": 3.0},
-    {"n_dims": 2, "n_basis": 30, "n_steps": 3, "scaling": "paper", "alpha_x": 1.0},
+    {"n_dims": 3, "n_basis": 2, "n_steps": 2, "scaling": "none", "beta_z": 3.0, "run_time": 0.05},
+    {"n_dims": 2, "n_basis": 30, "n_steps": 3, "scaling": "paper", "alpha_x": 1.0, "run_time": 0.1},
     {
         "n_dims": 2,
         "n_basis": 12,

@@ -136,10 +136,11 @@ def test_rollout_of_inverse_dynamics_is_the_identity(kw, b):
     seed=st.integers(0, 2**32 - 1),
 )
 def test_identity_over_random_configurations(n_steps, n_dims, alpha_z, tau, run_time, seed):
+    # A well damped recurrence (inside the stability bound): round-off is not amplified.
+    assume(run_time / (n_steps - 1) / tau * alpha_z < 1.0)
     cfg = DMPConfig(
         n_dims=n_dims, n_steps=n_steps, alpha_z=alpha_z, tau=tau, run_time=run_time, scaling="none"
     )
-    assume(cfg.dt / tau * alpha_z < 1.0)  # a stable recurrence: round-off is not amplified
     y = random_walk(np.random.default_rng(seed), 3, n_steps, n_dims)
     assert_close(rollout(inverse_dynamics(y, cfg), y[:, 0], y[:, -1], cfg), y, 1e-12)
 

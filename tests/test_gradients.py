@@ -33,7 +33,7 @@ def assert_grads_close(actual: dict, desired: dict, rtol: float) -> None:
 
 def small(kw: dict | None = None) -> tuple[DMPConfig, ref.Params]:
     """A small configuration for gradcheck (finite differences on every input entry)."""
-    kw = {"n_dims": 2, "n_steps": 9, "n_basis": 4} | (kw or {})
+    kw = {"n_dims": 2, "n_steps": 9, "n_basis": 4, "run_time": 0.3} | (kw or {})
     return DMPConfig(**kw), ref.Params(**kw)
 
 

@@ -6,6 +6,19 @@ this package is its public face.
 """
 
 from cvae_dmp.data import Dataset
+from cvae_dmp.errors import (
+    ArgumentTypeError,
+    ConfigError,
+    CvaeDmpError,
+    DataError,
+    ModelFileError,
+    NonFiniteError,
+    NonFiniteResultError,
+    OutOfRangeError,
+    ShapeError,
+    SingularError,
+    UnknownTaskError,
+)
 from cvae_dmp.dynamics import (
     DMPConfig,
     fit_weights,
@@ -21,8 +34,19 @@ __version__ = "0.1.0"
 
 __all__ = [
     "CVAEDMP",
+    "ArgumentTypeError",
+    "ConfigError",
+    "CvaeDmpError",
     "DMPConfig",
+    "DataError",
     "Dataset",
+    "ModelFileError",
+    "NonFiniteError",
+    "NonFiniteResultError",
+    "OutOfRangeError",
+    "ShapeError",
+    "SingularError",
+    "UnknownTaskError",
     "__version__",
     "fit_weights",
     "forcing",

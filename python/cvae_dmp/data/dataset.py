@@ -7,17 +7,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from cvae_dmp.errors import DataError, UnknownTaskError
+
 from . import loaders
-from .loaders import PathLike
+from .loaders import PathLike, real_array
 from .preprocessing import NormalizeMode, ResampleBy
 from .synthetic import DIGITS
-
-
-class UnknownTaskError(KeyError, ValueError):
-    """A task name that a data set does not have; both a KeyError and a ValueError."""
-
-    def __str__(self) -> str:
-        return str(self.args[0]) if self.args else ""
 
 
 @dataclass(frozen=True, eq=False, repr=False)
@@ -37,9 +32,10 @@ class Dataset:
 
     Raises
     ------
-    ValueError
-        If a field has the wrong shape or type, the set is empty, L < 2, a value is not
-        finite, a label is out of range, or the task names are empty or repeated.
+    DataError
+        (a :class:`~cvae_dmp.CvaeDmpError`) if a field has the wrong shape or type
+        (complex, bytes, object, masked or ragged values), the set is empty, L < 2, a value
+        is not finite, a label is out of range, or the task names are empty or repeated.
     """
 
     trajectories: np.ndarray
@@ -277,21 +273,21 @@ class Dataset:
         ------
         UnknownTaskError
             If a name is not a task of this data set.
-        ValueError
+        DataError
             If ``tasks`` is a bare string, empty or repeats a name, or the tasks have no
             trajectories.
         """
         if isinstance(tasks, str):
-            raise ValueError(f"tasks must be a sequence of names, e.g. [{tasks!r}], not a str")
+            raise DataError(f"tasks must be a sequence of names, e.g. [{tasks!r}], not a str")
         tasks = tuple(tasks)
         if not tasks or len(set(tasks)) != len(tasks):
-            raise ValueError(f"tasks must be non-empty and distinct, got {list(tasks)}")
+            raise DataError(f"tasks must be non-empty and distinct, got {list(tasks)}")
         old_labels = np.array([self.task_index(name) for name in tasks], dtype=np.int64)
         relabel = np.full(self.n_tasks, -1, dtype=np.int64)
         relabel[old_labels] = np.arange(len(tasks))
         keep = relabel[self.labels] >= 0
         if not keep.any():
-            raise ValueError(f"tasks {list(tasks)} have no trajectories")
+            raise DataError(f"tasks {list(tasks)} have no trajectories")
         return type(self)(self.trajectories[keep], relabel[self.labels[keep]], tasks)
 
 
@@ -303,20 +299,20 @@ def _read_only(array: np.ndarray) -> np.ndarray:
 
 def _checked_trajectories(trajectories: np.ndarray) -> np.ndarray:
     """A validated read-only float64 copy of ``trajectories``, shape (B, L, d)."""
-    array = np.array(trajectories, dtype=np.float64)
+    array = real_array(trajectories, "Dataset.trajectories").astype(np.float64)
     if array.ndim != 3:
-        raise ValueError(f"Dataset.trajectories must have shape (B, L, d), got shape {array.shape}")
+        raise DataError(f"Dataset.trajectories must have shape (B, L, d), got shape {array.shape}")
     n_trajectories, n_steps, n_dims = array.shape
     if n_trajectories == 0:
-        raise ValueError("Dataset.trajectories is empty (B = 0): a data set needs trajectories")
+        raise DataError("Dataset.trajectories is empty (B = 0): a data set needs trajectories")
     if n_steps < 2:
-        raise ValueError(f"Dataset.trajectories needs L >= 2 steps, got L = {n_steps}")
+        raise DataError(f"Dataset.trajectories needs L >= 2 steps, got L = {n_steps}")
     if n_dims == 0:
-        raise ValueError("Dataset.trajectories needs d >= 1 dimensions, got d = 0")
+        raise DataError("Dataset.trajectories needs d >= 1 dimensions, got d = 0")
     bad = ~np.isfinite(array)
     if bad.any():
         trajectory, step, _ = np.argwhere(bad)[0]
-        raise ValueError(
+        raise DataError(
             f"Dataset.trajectories has {int(bad.sum())} NaN or infinite values, the first "
             f"in trajectory {trajectory} at step {step}"
         )
@@ -326,31 +322,29 @@ def _checked_trajectories(trajectories: np.ndarray) -> np.ndarray:
 def _checked_task_names(task_names: Sequence[str]) -> tuple[str, ...]:
     """``task_names`` as a tuple of distinct non-empty strings."""
     if isinstance(task_names, str):
-        raise ValueError(
-            f"Dataset.task_names must be a sequence of str, not the str {task_names!r}"
-        )
-    names = tuple(task_names)
+        raise DataError(f"Dataset.task_names must be a sequence of str, not the str {task_names!r}")
+    if np.ndim(task_names) != 1:
+        raise DataError(f"Dataset.task_names must be a sequence of str, got {task_names!r}")
+    names = tuple(str(name) if isinstance(name, np.str_) else name for name in task_names)
     if not names:
-        raise ValueError("Dataset.task_names is empty: a data set needs at least one task")
+        raise DataError("Dataset.task_names is empty: a data set needs at least one task")
     if not all(isinstance(name, str) and name for name in names):
-        raise ValueError(f"Dataset.task_names must be non-empty strings, got {list(names)}")
+        raise DataError(f"Dataset.task_names must be non-empty strings, got {list(names)}")
     if len(set(names)) != len(names):
-        raise ValueError(f"Dataset.task_names must be distinct, got {list(names)}")
+        raise DataError(f"Dataset.task_names must be distinct, got {list(names)}")
     return names
 
 
 def _checked_labels(labels: np.ndarray, n_trajectories: int, n_tasks: int) -> np.ndarray:
     """A validated read-only int64 copy of ``labels``, shape (n_trajectories,)."""
-    array = np.asarray(labels)
-    if array.dtype.kind not in "iu":
-        raise ValueError(f"Dataset.labels must be integers, got dtype {array.dtype}")
+    array = real_array(labels, "Dataset.labels", kinds="iu")
     if array.shape != (n_trajectories,):
-        raise ValueError(
+        raise DataError(
             f"Dataset.labels must have shape (B,) = ({n_trajectories},), got shape {array.shape}"
         )
     outside = np.flatnonzero((array < 0) | (array >= n_tasks))
     if outside.size:
-        raise ValueError(
+        raise DataError(
             f"Dataset.labels must index task_names (0 <= label < {n_tasks}); label "
             f"{array[outside[0]]} at position {outside[0]} is out of range"
         )

@@ -25,13 +25,17 @@ The csv layout
 from __future__ import annotations
 
 import csv
+import math
 import os
+import zipfile
 from collections.abc import Sequence
 from pathlib import Path
 from typing import NamedTuple
 
 import numpy as np
 import scipy.io
+
+from cvae_dmp.errors import DataError
 
 from .preprocessing import NormalizeMode, ResampleBy, normalize_unit_box, resample, smooth
 from .synthetic import DIGITS, synthetic_digits
@@ -135,27 +139,41 @@ def load_smnist(
 
     Raises
     ------
-    ValueError
-        If the file lacks a key, a digit is not in the file, or ``n_per_task`` exceeds
-        the sequences of a digit.
+    DataError
+        If the file is not a readable npz file, lacks a key, its arrays are inconsistent
+        (offsets outside the points, a label per sequence), a digit is not in the file, or
+        ``n_per_task`` exceeds the sequences of a digit.
     """
-    with np.load(path) as data:
-        _require_keys(data, ("points", "offsets", "labels"), path)
-        points = data["points"][:, :2].astype(np.float64)
-        offsets = data["offsets"]
-        file_labels = data["labels"].astype(np.int64)
+    data = _read_npz(path, ("points", "offsets", "labels"))
+    points = real_array(data["points"], f"{path}: points")
+    offsets = real_array(data["offsets"], f"{path}: offsets", kinds="iu")
+    file_labels = real_array(data["labels"], f"{path}: labels", kinds="iu")
+    if points.ndim != 2 or points.shape[1] < 2:
+        raise DataError(f"{path}: points must have shape (P, 4), got {points.shape}")
+    if file_labels.ndim != 1 or offsets.shape != (len(file_labels) + 1,):
+        raise DataError(
+            f"{path}: offsets must have shape (N + 1,) for labels of shape (N,), got "
+            f"{offsets.shape} and {file_labels.shape}"
+        )
+    if offsets[0] < 0 or offsets[-1] > len(points) or (np.diff(offsets) < 2).any():
+        raise DataError(
+            f"{path}: offsets must increase from >= 0 to <= {len(points)} (the points) with "
+            f"at least 2 points per sequence"
+        )
+    points = points[:, :2].astype(np.float64)
+    file_labels = file_labels.astype(np.int64)
     present = tuple(str(digit) for digit in np.unique(file_labels))
     names = present if digits is None else tuple(digits)
     missing = [name for name in names if name not in present]
     if missing:
-        raise ValueError(f"digits {missing} are not in {path}; it has {list(present)}")
+        raise DataError(f"digits {missing} are not in {path}; it has {list(present)}")
     rng = np.random.default_rng(seed)
     paths, labels = [], []
     for task, name in enumerate(names):
         chosen = np.flatnonzero(file_labels == int(name))
         if n_per_task is not None:
             if n_per_task > len(chosen):
-                raise ValueError(
+                raise DataError(
                     f"n_per_task = {n_per_task} but {path} has {len(chosen)} of digit {name}"
                 )
             chosen = np.sort(rng.choice(chosen, size=n_per_task, replace=False))
@@ -204,15 +222,18 @@ def load_author_digits(
     ------
     FileNotFoundError
         If a digit's file is missing.
-    ValueError
-        If a file does not hold rows of two numbers.
+    DataError
+        If a file does not hold rows of two finite numbers.
     """
     paths = []
     for name in digits:
         file = Path(directory) / f"{name}.txt"
-        points = np.loadtxt(file, delimiter=",", ndmin=2)
-        if points.shape[1] != 2 or points.shape[0] == 0:
-            raise ValueError(f"{file} must hold lines 'x,y'; got an array of shape {points.shape}")
+        try:
+            points = np.loadtxt(file, delimiter=",", ndmin=2)
+        except ValueError as error:
+            raise DataError(f"{file} must hold lines 'x,y' of numbers: {error}") from None
+        if points.shape[1] != 2 or points.shape[0] == 0 or not np.isfinite(points).all():
+            raise DataError(f"{file} must hold lines 'x,y'; got an array of shape {points.shape}")
         paths.append(resample(points[:, ::-1], n_steps, by=by))
     names = tuple(digits)
     labels = np.arange(len(names), dtype=np.int64)
@@ -249,9 +270,10 @@ def load_lasa(
 
     Raises
     ------
-    ValueError
-        If no file is given or found, two files share a stem, a file lacks ``demos`` or
-        a demo ``pos``, or the demos differ in dimension.
+    DataError
+        If no file is given or found, two files share a stem, a file is not a readable
+        ``.mat`` file, lacks ``demos`` or a real demo ``pos``, or the demos differ in
+        dimension.
     """
     if isinstance(paths, str | os.PathLike) and Path(paths).is_dir():
         files = sorted(Path(paths).glob("*.mat"))
@@ -260,17 +282,17 @@ def load_lasa(
     else:
         files = [Path(path) for path in paths]
     if not files:
-        raise ValueError(f"no .mat files in {paths}")
+        raise DataError(f"no .mat files in {paths}")
     names = tuple(file.stem for file in files)
     if len(set(names)) != len(names):
-        raise ValueError(f"task names (file stems) must be distinct, got {list(names)}")
+        raise DataError(f"task names (file stems) must be distinct, got {list(names)}")
     trajectories, labels = [], []
     for task, file in enumerate(files):
         demos = _lasa_positions(file)
         trajectories += [resample(position, n_steps, by=by) for position in demos]
         labels += [task] * len(demos)
     if len({trajectory.shape for trajectory in trajectories}) != 1:
-        raise ValueError(f"demos in {[str(file) for file in files]} differ in dimension")
+        raise DataError(f"demos in {[str(file) for file in files]} differ in dimension")
     return LabelledTrajectories(
         _normalized(np.stack(trajectories), normalize), np.array(labels, dtype=np.int64), names
     )
@@ -278,18 +300,26 @@ def load_lasa(
 
 def _lasa_positions(file: Path) -> list[np.ndarray]:
     """The positions of the demos in a LASA ``.mat`` file, each of shape (n, d)."""
-    variables = scipy.io.loadmat(file, squeeze_me=True, struct_as_record=False)
+    try:
+        variables = scipy.io.loadmat(file, squeeze_me=True, struct_as_record=False)
+    except FileNotFoundError:
+        raise
+    except Exception as error:  # scipy raises many types (MatReadError, ValueError, ...)
+        raise DataError(
+            f"{file}: not a readable .mat file ({type(error).__name__}: {error})"
+        ) from None
     if "demos" not in variables:
         found = sorted(name for name in variables if not name.startswith("__"))
-        raise ValueError(f"{file} has no variable 'demos'; it has {found}")
+        raise DataError(f"{file} has no variable 'demos'; it has {found}")
     positions = []
     for demo in np.atleast_1d(variables["demos"]):
         position = getattr(demo, "pos", None)
         if position is None or np.ndim(position) != 2:
-            raise ValueError(f"every demo in {file} needs a field 'pos' of shape (d, n)")
-        positions.append(np.asarray(position, dtype=np.float64).T)
+            raise DataError(f"every demo in {file} needs a field 'pos' of shape (d, n)")
+        pos = real_array(position, f"{file}: demo pos")
+        positions.append(pos.astype(np.float64).T)
     if not positions:
-        raise ValueError(f"{file} has no demos")
+        raise DataError(f"{file} has no demos")
     return positions
 
 
@@ -310,27 +340,35 @@ def load_npz(path: PathLike, normalize: NormalizeMode | None = None) -> Labelled
 
     Raises
     ------
-    ValueError
-        If ``trajectories`` or ``labels`` is missing, or a string label is not in
-        ``task_names``.
+    DataError
+        If the file is not a readable npz file, ``trajectories`` or ``labels`` is missing,
+        an array has the wrong dtype (complex, bytes, object) or rank, a string label is
+        not in ``task_names``, or integer labels without ``task_names`` are negative or
+        not below the number of trajectories.
     """
-    with np.load(path, allow_pickle=False) as data:
-        _require_keys(data, ("trajectories", "labels"), path)
-        trajectories = data["trajectories"]
-        stored = data["labels"]
-        given_names = (
-            tuple(str(name) for name in data["task_names"]) if "task_names" in data else None
-        )
-    if stored.dtype.kind in "US":
-        label_names = stored.astype(str).tolist()
+    data = _read_npz(path, ("trajectories", "labels"), optional=("task_names",))
+    trajectories = real_array(data["trajectories"], f"{path}: trajectories")
+    stored = data["labels"]
+    given_names = None
+    if "task_names" in data:
+        given_names = tuple(_strings(data["task_names"], f"{path}: task_names"))
+    if stored.dtype.kind == "U":
+        label_names = _strings(stored, f"{path}: labels")
         names = _names_in_order(label_names) if given_names is None else given_names
         labels = _label_indices(label_names, names, path)
     else:
-        labels = stored
+        labels = real_array(stored, f"{path}: labels (integers or str)", kinds="iu")
         if given_names is not None:
             names = given_names
         else:
-            names = tuple(str(task) for task in range(int(stored.max(initial=-1)) + 1))
+            # Unnamed tasks 0 .. K-1: K is bounded by the trajectories, not by a label.
+            outside = (labels < 0) | (labels >= len(trajectories))
+            if labels.ndim != 1 or outside.any():
+                raise DataError(
+                    f"{path}: without task_names, labels must be integers in [0, "
+                    f"{len(trajectories)}) (one per trajectory); store task_names for others"
+                )
+            names = tuple(str(task) for task in range(int(labels.max(initial=-1)) + 1))
     return LabelledTrajectories(_normalized(trajectories, normalize), labels, names)
 
 
@@ -386,10 +424,11 @@ def load_csv(
 
     Raises
     ------
-    ValueError
+    DataError
         If the header is not ``trajectory,task,t,...`` with at least one coordinate
-        column, a row has the wrong number of fields or a non-number, the file has no
-        rows, a trajectory changes task, or lengths differ without ``n_steps``.
+        column, a row has the wrong number of fields or a non-number, a time is not finite
+        or repeats within a trajectory, the file has no rows, a trajectory changes task,
+        or lengths differ without ``n_steps``.
     """
     samples: dict[str, list[tuple[float, list[float]]]] = {}
     task_of: dict[str, str] = {}
@@ -397,28 +436,38 @@ def load_csv(
         reader = csv.reader(file)
         header = next(reader, [])
         if tuple(header[:3]) != _CSV_FIXED_COLUMNS or len(header) < 4:
-            raise ValueError(
+            raise DataError(
                 f"{path}: the header must be 'trajectory,task,t,' and coordinate columns, "
                 f"got {header}"
             )
         for row in reader:
             if len(row) != len(header):
-                raise ValueError(
+                raise DataError(
                     f"{path}, line {reader.line_num}: expected {len(header)} fields, got {len(row)}"
                 )
             trajectory, task = row[0], row[1]
             if task_of.setdefault(trajectory, task) != task:
-                raise ValueError(
+                raise DataError(
                     f"{path}, line {reader.line_num}: trajectory {trajectory} changes task "
                     f"from {task_of[trajectory]!r} to {task!r}"
                 )
             try:
                 values = [float(value) for value in row[2:]]
             except ValueError as error:
-                raise ValueError(f"{path}, line {reader.line_num}: {error}") from None
+                raise DataError(f"{path}, line {reader.line_num}: {error}") from None
+            if not math.isfinite(values[0]):
+                raise DataError(
+                    f"{path}, line {reader.line_num}: the time t must be finite, got {row[2]!r}"
+                )
             samples.setdefault(trajectory, []).append((values[0], values[1:]))
     if not samples:
-        raise ValueError(f"{path} has no rows")
+        raise DataError(f"{path} has no rows")
+    for trajectory, rows in samples.items():
+        if len({time for time, _ in rows}) != len(rows):
+            raise DataError(
+                f"{path}: trajectory {trajectory} has two rows at the same time t; the "
+                f"order of its samples is ambiguous"
+            )
     paths = [
         np.array([point for _, point in sorted(rows, key=lambda row: row[0])])
         for rows in samples.values()
@@ -426,7 +475,7 @@ def load_csv(
     if n_steps is not None:
         paths = [resample(points, n_steps, by=by) for points in paths]
     elif len({len(points) for points in paths}) != 1:
-        raise ValueError(
+        raise DataError(
             f"{path}: trajectories differ in length "
             f"({sorted({len(points) for points in paths})}); pass n_steps to resample them"
         )
@@ -469,16 +518,83 @@ def save_csv(
                 writer.writerow([index, task, time, *point])
 
 
+def real_array(values: object, name: str, kinds: str = "iuf") -> np.ndarray:
+    """``values`` as an array of one of the dtype ``kinds``, never converted silently.
+
+    Parameters
+    ----------
+    values : array_like
+    name : str
+        Named in the error.
+    kinds : str
+        Accepted numpy dtype kinds (``"iuf"``: integers and floats).
+
+    Returns
+    -------
+    ndarray
+        A view of ``values`` where possible.
+
+    Raises
+    ------
+    DataError
+        For masked values, ragged nested sequences, or another dtype (complex, bool,
+        bytes, str, object).
+    """
+    if isinstance(values, np.ma.MaskedArray):
+        if np.ma.getmaskarray(values).any():
+            raise DataError(f"{name}: a masked array with masked values; fill or drop them")
+        values = np.ma.getdata(values)
+    try:
+        array = np.asarray(values)
+    except ValueError:
+        raise DataError(f"{name}: ragged nested sequences, not a rectangular array") from None
+    if array.dtype.kind not in kinds:
+        raise DataError(f"{name}: expected real numbers, got dtype {array.dtype}")
+    return array
+
+
 def _normalized(trajectories: np.ndarray, mode: NormalizeMode | None) -> np.ndarray:
     """``trajectories`` (B, L, d) normalised by ``mode``, or unchanged for None."""
     return trajectories if mode is None else normalize_unit_box(trajectories, mode)
 
 
-def _require_keys(data: np.lib.npyio.NpzFile, keys: Sequence[str], path: PathLike) -> None:
-    """Raise ValueError naming the keys of ``keys`` that the npz ``data`` lacks."""
-    missing = [key for key in keys if key not in data]
-    if missing:
-        raise ValueError(f"{path} lacks {missing}; it has {sorted(data.files)}")
+def _read_npz(
+    path: PathLike, keys: Sequence[str], optional: Sequence[str] = ()
+) -> dict[str, np.ndarray]:
+    """The arrays ``keys`` (required) and ``optional`` (where present) of an npz file.
+
+    Raises
+    ------
+    FileNotFoundError
+        If there is no such file.
+    DataError
+        If the file is not a readable npz archive (empty, truncated, corrupt, a pickle or
+        object array, a member larger than memory) or lacks a key of ``keys``.
+    """
+    try:
+        with np.load(path, allow_pickle=False) as data:
+            if not isinstance(data, np.lib.npyio.NpzFile):
+                raise DataError(f"{path}: an .npy array, not an .npz archive")
+            missing = [key for key in keys if key not in data]
+            if missing:
+                raise DataError(f"{path} lacks {missing}; it has {sorted(data.files)}")
+            return {key: data[key] for key in (*keys, *optional) if key in data}
+    except (DataError, FileNotFoundError):
+        raise
+    except (OSError, ValueError, EOFError, MemoryError, zipfile.BadZipFile) as error:
+        raise DataError(
+            f"{path}: not a readable npz file ({type(error).__name__}: {error})"
+        ) from None
+
+
+def _strings(values: np.ndarray, name: str) -> list[str]:
+    """A one-dimensional str array as a list; bytes and other dtypes are errors."""
+    if values.dtype.kind != "U" or values.ndim != 1:
+        raise DataError(
+            f"{name}: expected a one-dimensional array of str, got dtype {values.dtype} and "
+            f"shape {values.shape} (store names as str, not bytes)"
+        )
+    return values.tolist()
 
 
 def _names_in_order(labels: Sequence[str]) -> tuple[str, ...]:
@@ -491,5 +607,5 @@ def _label_indices(labels: Sequence[str], names: tuple[str, ...], path: PathLike
     index = {name: task for task, name in enumerate(names)}
     unknown = sorted(set(labels) - set(index))
     if unknown:
-        raise ValueError(f"{path}: labels {unknown} are not in task_names {list(names)}")
+        raise DataError(f"{path}: labels {unknown} are not in task_names {list(names)}")
     return np.array([index[label] for label in labels], dtype=np.int64)

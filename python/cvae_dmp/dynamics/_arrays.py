@@ -14,6 +14,8 @@ from typing import Any
 import numpy as np
 import torch
 
+from cvae_dmp.errors import ArgumentTypeError, DataError, ShapeError
+
 Array = np.ndarray | torch.Tensor
 
 FLOAT_DTYPES = {np.dtype(np.float32): torch.float32, np.dtype(np.float64): torch.float64}
@@ -52,31 +54,56 @@ def _dtype_of(name: str, value: Any) -> np.dtype:
     if _is_tensor(value):
         dtype = NUMPY_DTYPES.get(value.dtype)
         if dtype is None:
-            raise TypeError(f"{name}: expected a float32 or float64 tensor, got {value.dtype}")
+            raise ArgumentTypeError(
+                f"{name}: expected a float32 or float64 tensor, got {value.dtype}"
+            )
         return dtype
     array = np.asarray(value)
     if array.dtype not in FLOAT_DTYPES:
-        raise TypeError(f"{name}: expected a float32 or float64 array, got dtype {array.dtype}")
+        raise ArgumentTypeError(
+            f"{name}: expected a float32 or float64 array, got dtype {array.dtype}"
+        )
     return array.dtype
 
 
-def _convert(name: str, value: Any, dtype: np.dtype, use_torch: bool) -> Array:
-    """``value`` as a ``dtype`` tensor (``use_torch``) or array.
+def _unmasked(name: str, value: Any) -> Any:
+    """The data of a masked array without masked values; other values unchanged."""
+    if isinstance(value, np.ma.MaskedArray):
+        if np.ma.getmaskarray(value).any():
+            raise DataError(f"{name}: a masked array with masked values; fill or drop them")
+        return np.ma.getdata(value)
+    return value
+
+
+def _convert(name: str, value: Any, dtype: np.dtype, device: torch.device | None) -> Array:
+    """``value`` as a ``dtype`` tensor on ``device`` (torch), or an array (``device`` None).
 
     Arrays and tensors must already be float32 or float64 (they are cast to ``dtype``);
-    Python numbers and sequences are read as ``dtype``.
+    Python numbers and sequences are read as ``dtype``. A tensor on another device than
+    ``device`` is an error (the result would come back on the wrong one).
     """
+    value = _unmasked(name, value)
     if type(value) is np.ndarray or _is_tensor(value):
         _dtype_of(name, value)
     else:
         try:
             value = np.asarray(value, dtype=dtype)
         except (TypeError, ValueError):
-            raise TypeError(f"{name}: expected an array of real numbers, got {value!r}") from None
+            raise ArgumentTypeError(
+                f"{name}: expected an array of real numbers, got {value!r}"
+            ) from None
     if _is_tensor(value):
-        return value.to(FLOAT_DTYPES[dtype]) if use_torch else value.detach().cpu().numpy()
+        if device is None:
+            return value.detach().cpu().numpy()
+        if value.device != device:
+            raise ArgumentTypeError(
+                f"{name}: a tensor on {value.device}, but the call's tensors are on {device}"
+            )
+        return value.to(FLOAT_DTYPES[dtype])
     array = value.astype(dtype, copy=False)
-    return torch.from_numpy(np.ascontiguousarray(array)) if use_torch else array
+    if device is None:
+        return array
+    return torch.from_numpy(np.ascontiguousarray(array)).to(device)
 
 
 def _check_trailing(spec: Spec, value: Array, expected: Sequence[int | None]) -> None:
@@ -85,7 +112,7 @@ def _check_trailing(spec: Spec, value: Array, expected: Sequence[int | None]) ->
         e is not None and a != e for a, e in zip(actual, expected, strict=True)
     ):
         wanted = ", ".join("*" if e is None else str(e) for e in expected)
-        raise ValueError(
+        raise ShapeError(
             f"{spec.name}: expected trailing shape ({wanted}), got shape {tuple(value.shape)}"
         )
 
@@ -109,16 +136,24 @@ def prepare(main: Spec, main_value: Any, others: dict[Spec, Any]) -> Prepared:
         The arrays by name, batched, of one kind (torch if any argument is a tensor) and the
         dtype of the main argument.
     """
-    use_torch = _is_tensor(main_value) or any(_is_tensor(v) for v in others.values())
+    tensors = [v for v in (main_value, *others.values()) if _is_tensor(v)]
+    use_torch = bool(tensors)
+    device = tensors[0].device if tensors else None
     if main_value is None:
-        raise TypeError(f"{main.name}: expected an array, got None")
+        raise ArgumentTypeError(f"{main.name}: expected an array, got None")
+    main_value = _unmasked(main.name, main_value)
     if type(main_value) is not np.ndarray and not _is_tensor(main_value):
-        main_value = np.asarray(main_value, dtype=np.float64)
+        try:
+            main_value = np.asarray(main_value, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise ArgumentTypeError(
+                f"{main.name}: expected an array of real numbers, got {main_value!r}"
+            ) from None
     dtype = _dtype_of(main.name, main_value)
-    head = _convert(main.name, main_value, dtype, use_torch)
+    head = _convert(main.name, main_value, dtype, device)
     rank = len(main.shape)
     if head.ndim not in (rank, rank + 1):
-        raise ValueError(
+        raise ShapeError(
             f"{main.name}: expected {rank + 1} dimensions (batched) or {rank}, "
             f"got shape {tuple(head.shape)}"
         )
@@ -132,7 +167,7 @@ def prepare(main: Spec, main_value: Any, others: dict[Spec, Any]) -> Prepared:
         if value is None:
             arrays[spec.name] = None
             continue
-        array = _convert(spec.name, value, dtype, use_torch)
+        array = _convert(spec.name, value, dtype, device)
         rank = len(spec.shape)
         if array.ndim == rank:
             array = (
@@ -141,7 +176,7 @@ def prepare(main: Spec, main_value: Any, others: dict[Spec, Any]) -> Prepared:
                 else np.broadcast_to(array, (batch, *array.shape))
             )
         elif array.ndim != rank + 1 or array.shape[0] != batch:
-            raise ValueError(
+            raise ShapeError(
                 f"{spec.name}: expected shape ({batch}, ...) to match the batch of "
                 f"{main.name}, or no batch axis; got shape {tuple(array.shape)}"
             )

@@ -10,6 +10,7 @@ from typing import Literal
 import numpy as np
 
 from cvae_dmp import _core
+from cvae_dmp.errors import ArgumentTypeError, ConfigError
 
 Scaling = Literal["none", "paper", "similarity"]
 
@@ -47,8 +48,16 @@ class DMPConfig:
 
     Raises
     ------
-    TypeError, ValueError
-        Naming the field that is out of its domain.
+    ArgumentTypeError
+        (a ``TypeError`` and a :class:`~cvae_dmp.CvaeDmpError`) for a field of the wrong
+        type, naming it.
+    ConfigError
+        Naming the field that is out of its domain: sizes above their caps (``n_steps``
+        <= 1,000,000, ``n_basis`` <= 2,000, ``n_steps * n_basis`` <= 10^7, ``n_dims`` <=
+        1,000), a basis that is not finite (``alpha_x``), or an unstable system: the
+        semi-implicit Euler step needs ``dt * alpha_z / tau < 4 / (1 + sqrt(1 + 4 beta_z /
+        alpha_z))`` (1.657 when critically damped); the message names the smallest stable
+        ``n_steps``.
     """
 
     n_dims: int = 2
@@ -65,20 +74,25 @@ class DMPConfig:
         for name in ("n_dims", "n_basis", "n_steps"):
             value = getattr(self, name)
             if isinstance(value, bool):
-                raise TypeError(f"DMPConfig.{name} must be an integer, got {value!r}")
+                raise ArgumentTypeError(f"DMPConfig.{name} must be an integer, got {value!r}")
             try:
                 object.__setattr__(self, name, operator.index(value))
             except TypeError:
-                raise TypeError(f"DMPConfig.{name} must be an integer, got {value!r}") from None
+                raise ArgumentTypeError(
+                    f"DMPConfig.{name} must be an integer, got {value!r}"
+                ) from None
         if self.beta_z is None:
             object.__setattr__(self, "beta_z", float(self.alpha_z) / 4.0)
         for name in ("alpha_z", "beta_z", "alpha_x", "tau", "run_time"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float, np.floating)):
-                raise TypeError(f"DMPConfig.{name} must be a real number, got {value!r}")
-            object.__setattr__(self, name, float(value))
+                raise ArgumentTypeError(f"DMPConfig.{name} must be a real number, got {value!r}")
+            try:
+                object.__setattr__(self, name, float(value))
+            except OverflowError:
+                raise ConfigError(f"DMPConfig.{name} must be finite, got {value!r}") from None
         if self.scaling not in SCALINGS:
-            raise ValueError(f"DMPConfig.scaling must be one of {SCALINGS}, got {self.scaling!r}")
+            raise ConfigError(f"DMPConfig.scaling must be one of {SCALINGS}, got {self.scaling!r}")
         core_config(self)
 
     @property
@@ -126,5 +140,5 @@ def core_config(config: DMPConfig) -> _core.Config:
             config.run_time,
             config.scaling,
         )
-    except ValueError as err:
-        raise ValueError(f"DMPConfig: {err}") from None
+    except ConfigError as err:
+        raise ConfigError(f"DMPConfig: {err}") from None

@@ -18,6 +18,7 @@ from cvae_dmp import _core
 from cvae_dmp.dynamics._arrays import Array, Spec, prepare, to_numpy
 from cvae_dmp.dynamics._autograd import Forcing, Rollout, ViaPointDistance
 from cvae_dmp.dynamics.config import DMPConfig, core_config
+from cvae_dmp.errors import ArgumentTypeError, OutOfRangeError, ShapeError
 
 __all__ = [
     "fit_weights",
@@ -29,9 +30,13 @@ __all__ = [
 ]
 
 
+#: The largest step index and step count (int64, the dtype of the returned indices).
+_MAX_INDEX = 2**63 - 1
+
+
 def _check_config(config: object) -> DMPConfig:
     if not isinstance(config, DMPConfig):
-        raise TypeError(f"config: expected a DMPConfig, got {type(config).__name__}")
+        raise ArgumentTypeError(f"config: expected a DMPConfig, got {type(config).__name__}")
     return config
 
 
@@ -149,12 +154,19 @@ def fit_weights(y: Array, config: DMPConfig, regularization: float = 1e-8) -> Ar
 
     Raises
     ------
-    ValueError
+    SingularError
         When the scaling frame of a demonstration is singular (``"paper"`` scaling with
         ``g == y0`` in a dimension, ``"similarity"`` with ``g == y0``).
+    NonFiniteResultError
+        When the weights overflow (demonstrations far from order one, e.g. ``1e300`` or
+        ``1e-170``, whose frame's squared norm leaves the float range).
     """
     config = _check_config(config)
     call = prepare(_trajectory(config, "y"), y, {})
+    if isinstance(regularization, bool) or not isinstance(
+        regularization, (int, float, np.integer, np.floating)
+    ):
+        raise ArgumentTypeError(f"regularization: expected a real number, got {regularization!r}")
     weights = _core.fit_weights(
         core_config(config), to_numpy(call.arrays["y"]), float(regularization)
     )
@@ -207,12 +219,12 @@ def via_point_distance(y: Array, points: Array) -> Array:
     trajectories, point_sets = call.arrays["y"], call.arrays["points"]
     length, dims = trajectories.shape[1:]
     if length < 2:
-        raise ValueError(f"y: needs at least 2 samples, got shape {tuple(trajectories.shape)}")
+        raise ShapeError(f"y: needs at least 2 samples, got shape {tuple(trajectories.shape)}")
     if point_sets is None or point_sets.shape[1] == 0:
-        raise ValueError("points: expected at least one point")
+        raise ShapeError("points: expected at least one point")
     if point_sets.shape[2] != dims:
         shape = tuple(point_sets.shape)
-        raise ValueError(f"points: expected trailing shape (*, {dims}), got shape {shape}")
+        raise ShapeError(f"points: expected trailing shape (*, {dims}), got shape {shape}")
     if call.use_torch:
         return call.finish(ViaPointDistance.apply(trajectories, point_sets))
     return call.finish(_core.via_point_distance(to_numpy(trajectories), to_numpy(point_sets)))
@@ -242,7 +254,8 @@ def step(
         Goals, which may change from call to call.
     config : DMPConfig
     n_steps : int
-        Steps to advance.
+        Steps to advance; at most ``10**9 / (B d)`` per call (a call cannot be
+        interrupted), and ``k + n_steps`` at most ``2**63 - 1``.
     scale : array, shape (B, d) or (d,), optional
         Per-dimension multipliers of the force.
 
@@ -252,10 +265,17 @@ def step(
         The new states.
     k : array of int64, shape (B,) or ()
         ``k + n_steps``.
+
+    Raises
+    ------
+    OutOfRangeError
+        For ``n_steps`` or ``k`` outside the bounds above, or a negative ``k``.
     """
     config = _check_config(config)
-    if isinstance(n_steps, bool) or not isinstance(n_steps, (int, np.integer)) or n_steps < 0:
-        raise ValueError(f"n_steps: expected an integer >= 0, got {n_steps!r}")
+    if isinstance(n_steps, bool) or not isinstance(n_steps, (int, np.integer)):
+        raise ArgumentTypeError(f"n_steps: expected an integer >= 0, got {n_steps!r}")
+    if not 0 <= n_steps <= _MAX_INDEX:
+        raise OutOfRangeError(f"n_steps: expected an integer in [0, 2**63 - 1], got {n_steps}")
     call = prepare(
         _trajectory(config, "force"),
         force,
@@ -266,15 +286,15 @@ def step(
     )
     for name in ("y", "z", "goal"):
         if call.arrays[name] is None:
-            raise TypeError(f"{name}: expected an array, got None")
+            raise ArgumentTypeError(f"{name}: expected an array, got None")
     indices = np.asarray(k.detach().cpu() if isinstance(k, torch.Tensor) else k)
     if indices.dtype.kind not in "iu":
-        raise TypeError(f"k: expected integers, got dtype {indices.dtype}")
+        raise ArgumentTypeError(f"k: expected integers, got dtype {indices.dtype}")
     indices = np.broadcast_to(indices, (call.batch,)) if indices.ndim == 0 else indices
     if indices.shape != (call.batch,):
-        raise ValueError(f"k: expected shape ({call.batch},), got {indices.shape}")
-    if (indices < 0).any():
-        raise ValueError("k: step indices must be >= 0")
+        raise ShapeError(f"k: expected shape ({call.batch},), got {indices.shape}")
+    if (indices < 0).any() or (indices > _MAX_INDEX).any():
+        raise OutOfRangeError("k: step indices must be in [0, 2**63 - 1]")
     a = call.arrays
     y_new, z_new, k_new = _core.step(
         core_config(config),
