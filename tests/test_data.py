@@ -206,7 +206,7 @@ def test_dataset_copies_and_freezes_its_arrays() -> None:
         (np.zeros((2, 1, 2)), [0, 0], ("a",), r"L >= 2 steps, got L = 1"),
         (np.zeros((2, 5, 0)), [0, 0], ("a",), r"d >= 1"),
         (np.full((2, 5, 2), np.nan), [0, 0], ("a",), "20 NaN or infinite values"),
-        (np.zeros((2, 5, 2)), [0.0, 1.0], ("a", "b"), "labels must be integers"),
+        (np.zeros((2, 5, 2)), [0.0, 1.0], ("a", "b"), "labels: must be integers"),
         (np.zeros((2, 5, 2)), [0, 0, 0], ("a",), r"shape \(B,\) = \(2,\), got shape \(3,\)"),
         (np.zeros((2, 5, 2)), [0, 2], ("a", "b"), "label 2 at position 1 is out of range"),
         (np.zeros((2, 5, 2)), [-1, 0], ("a", "b"), "label -1 at position 0"),

@@ -6,6 +6,15 @@ this package is its public face.
 """
 
 from cvae_dmp.data import Dataset
+from cvae_dmp.dynamics import (
+    DMPConfig,
+    fit_weights,
+    forcing,
+    inverse_dynamics,
+    rollout,
+    step,
+    via_point_distance,
+)
 from cvae_dmp.errors import (
     ArgumentTypeError,
     ConfigError,
@@ -18,15 +27,6 @@ from cvae_dmp.errors import (
     ShapeError,
     SingularError,
     UnknownTaskError,
-)
-from cvae_dmp.dynamics import (
-    DMPConfig,
-    fit_weights,
-    forcing,
-    inverse_dynamics,
-    rollout,
-    step,
-    via_point_distance,
 )
 from cvae_dmp.model import CVAEDMP
 

@@ -549,7 +549,8 @@ def real_array(values: object, name: str, kinds: str = "iuf") -> np.ndarray:
     except ValueError:
         raise DataError(f"{name}: ragged nested sequences, not a rectangular array") from None
     if array.dtype.kind not in kinds:
-        raise DataError(f"{name}: expected real numbers, got dtype {array.dtype}")
+        wanted = "integers" if kinds == "iu" else "real numbers"
+        raise DataError(f"{name}: must be {wanted}, got dtype {array.dtype}")
     return array
 
 

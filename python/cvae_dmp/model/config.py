@@ -2,10 +2,60 @@
 
 from __future__ import annotations
 
+import math
+import operator
 from dataclasses import asdict, dataclass, fields
 from typing import Any
 
+from cvae_dmp.errors import ArgumentTypeError, ConfigError
+
 __all__ = ["ModelConfig"]
+
+#: Integer fields and their ranges (upper bounds keep the network and the training finite).
+_INTEGERS = {
+    "latent_dim": (1, 4096),
+    "encoder_hidden": (1, 65536),
+    "epochs": (1, 10**6),
+    "batch_size": (1, 10**7),
+    "augment_per_demo": (0, 10**6),
+    "finetune_steps": (1, 10**6),
+    "seed": (0, 2**63 - 1),
+}
+#: Integer sequences: their lengths and the range of each entry.
+_WIDTHS = {"channels": ((1, 8), (1, 4096)), "decoder_hidden": ((1, 8), (1, 65536))}
+#: Real fields: lower bound, whether it is excluded, and upper bound (inf: any finite).
+_REALS = {
+    "learning_rate": (0.0, True, math.inf),
+    "weight_decay": (0.0, False, math.inf),
+    "kl_weight": (0.0, False, math.inf),
+    "kl_anneal": (0.0, False, 1.0),
+    "augment_k": (0.0, False, math.inf),
+    "finetune_lr": (0.0, True, math.inf),
+}
+
+
+def _integer(name: str, value: object, bounds: tuple[int, int]) -> int:
+    if isinstance(value, bool):
+        raise ArgumentTypeError(f"ModelConfig.{name} must be an integer, got {value!r}")
+    try:
+        value = operator.index(value)
+    except TypeError:
+        raise ArgumentTypeError(f"ModelConfig.{name} must be an integer, got {value!r}") from None
+    low, high = bounds
+    if not low <= value <= high:
+        raise ConfigError(f"ModelConfig.{name} must be in [{low}, {high}], got {value}")
+    return value
+
+
+def _real(name: str, value: object) -> float:
+    if isinstance(value, (bool, str, bytes)):
+        raise ArgumentTypeError(f"ModelConfig.{name} must be a real number, got {value!r}")
+    try:
+        return float(value)
+    except (TypeError, ValueError, OverflowError):
+        raise ArgumentTypeError(
+            f"ModelConfig.{name} must be a real number, got {value!r}"
+        ) from None
 
 
 @dataclass(frozen=True)
@@ -54,9 +104,18 @@ class ModelConfig:
         Adam learning rate of a fine-tune (cosine decay to 1%).
     max_via_distance : float
         A via-point farther than this from the untuned trajectory (normalised units) is out
-        of reach.
+        of reach; ``inf`` turns the check off.
     seed : int
-        Seed of initialisation, augmentation, minibatches and sampling.
+        Seed of initialisation, augmentation, minibatches and sampling, in ``[0, 2**63)``.
+
+    Raises
+    ------
+    ArgumentTypeError
+        (a ``TypeError``) for a field of the wrong type (``epochs=1.5``), naming it.
+    ConfigError
+        For a field out of its domain (sizes and counts have upper bounds that keep the
+        network finite: ``latent_dim`` <= 4096, widths <= 4096 / 65536, at most 8 layers),
+        naming it.
     """
 
     latent_dim: int = 8
@@ -81,24 +140,49 @@ class ModelConfig:
     seed: int = 0
 
     def __post_init__(self) -> None:
-        for name in ("channels", "decoder_hidden", "finetune_weights"):
-            object.__setattr__(self, name, tuple(getattr(self, name)))
-        positive = ("latent_dim", "encoder_hidden", "epochs", "batch_size", "finetune_steps")
-        for name in positive:
-            if int(getattr(self, name)) < 1:
-                raise ValueError(f"ModelConfig.{name} must be >= 1, got {getattr(self, name)}")
-        if len(self.finetune_weights) != 3 or min(self.finetune_weights) < 0:
-            raise ValueError(
-                f"ModelConfig.finetune_weights must be three numbers >= 0, got "
-                f"{self.finetune_weights}"
+        for name, bounds in _INTEGERS.items():
+            object.__setattr__(self, name, _integer(name, getattr(self, name), bounds))
+        for name, (length, bounds) in _WIDTHS.items():
+            widths = self._sequence(name)
+            if not length[0] <= len(widths) <= length[1]:
+                raise ConfigError(
+                    f"ModelConfig.{name} must have {length[0]} to {length[1]} entries, got {widths}"
+                )
+            object.__setattr__(
+                self, name, tuple(_integer(f"{name}[{i}]", w, bounds) for i, w in enumerate(widths))
             )
-        if not 0 <= self.finetune_frozen <= len(self.decoder_hidden):
-            raise ValueError(
-                f"ModelConfig.finetune_frozen must be in [0, {len(self.decoder_hidden)}] (the "
-                f"last decoder layer is always tuned), got {self.finetune_frozen}"
+        for name, (low, open_low, high) in _REALS.items():
+            value = _real(name, getattr(self, name))
+            if not (low < value if open_low else low <= value) or not value <= high:
+                wanted = f"{'>' if open_low else '>='} {low}" + (
+                    f" and <= {high}" if high < math.inf else ", finite"
+                )
+                raise ConfigError(f"ModelConfig.{name} must be {wanted}, got {value}")
+            object.__setattr__(self, name, value)
+        weights = tuple(_real("finetune_weights", w) for w in self._sequence("finetune_weights"))
+        if len(weights) != 3 or not all(math.isfinite(w) and w >= 0 for w in weights):
+            raise ConfigError(
+                f"ModelConfig.finetune_weights must be three finite numbers >= 0, got {weights}"
             )
-        if self.augment_per_demo < 0 or self.augment_k < 0:
-            raise ValueError("ModelConfig.augment_per_demo and augment_k must be >= 0")
+        object.__setattr__(self, "finetune_weights", weights)
+        reach = _real("max_via_distance", self.max_via_distance)
+        if not reach > 0:  # also NaN; inf turns the reach check off explicitly
+            raise ConfigError(f"ModelConfig.max_via_distance must be > 0, got {reach}")
+        object.__setattr__(self, "max_via_distance", reach)
+        for name in ("task_scale", "end_correction"):
+            if not isinstance(getattr(self, name), bool):
+                raise ArgumentTypeError(
+                    f"ModelConfig.{name} must be True or False, got {getattr(self, name)!r}"
+                )
+        frozen = _integer("finetune_frozen", self.finetune_frozen, (0, len(self.decoder_hidden)))
+        object.__setattr__(self, "finetune_frozen", frozen)
+
+    def _sequence(self, name: str) -> tuple:
+        """Field ``name`` as a tuple; a non-sequence is an ArgumentTypeError naming it."""
+        value = getattr(self, name)
+        if isinstance(value, (str, bytes)) or not hasattr(value, "__iter__"):
+            raise ArgumentTypeError(f"ModelConfig.{name} must be a sequence, got {value!r}")
+        return tuple(value)
 
     def to_dict(self) -> dict[str, Any]:
         """The fields as a plain dictionary (for saving)."""
@@ -110,11 +194,15 @@ class ModelConfig:
 
         Raises
         ------
-        ValueError
-            Naming the unknown keys.
+        ConfigError
+            Naming the unknown keys (or a field out of its domain).
         """
+        if not isinstance(values, dict):
+            raise ConfigError(
+                f"ModelConfig: expected a dict of fields, got {type(values).__name__}"
+            )
         known = {f.name for f in fields(cls)}
         unknown = sorted(set(values) - known)
         if unknown:
-            raise ValueError(f"ModelConfig: unknown fields {unknown}")
+            raise ConfigError(f"ModelConfig: unknown fields {unknown}")
         return cls(**values)

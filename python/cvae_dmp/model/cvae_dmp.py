@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import math
 import os
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -12,7 +13,18 @@ import torch
 from tqdm.auto import tqdm
 
 from cvae_dmp.data import Dataset, UnknownTaskError
+from cvae_dmp.data.loaders import real_array
 from cvae_dmp.dynamics import DMPConfig, inverse_dynamics, rollout
+from cvae_dmp.errors import (
+    ArgumentTypeError,
+    ConfigError,
+    CvaeDmpError,
+    DataError,
+    NonFiniteError,
+    OutOfRangeError,
+    ShapeError,
+    SingularError,
+)
 from cvae_dmp.model import io
 from cvae_dmp.model.augment import augment
 from cvae_dmp.model.config import ModelConfig
@@ -23,6 +35,19 @@ from cvae_dmp.model.network import CVAE
 __all__ = ["CVAEDMP", "FinetuneResult", "Trajectories"]
 
 _CHUNK = 65536  # trajectories decoded at once in generation
+#: The most values (n * L * d) one generate call returns: 2 GiB of float64.
+MAX_GENERATED_VALUES = 2**28
+
+
+@contextmanager
+def _frames_of(name: str) -> Iterator[None]:
+    """Reports a singular frame (a plain ValueError of the frame module) as a SingularError."""
+    try:
+        yield
+    except CvaeDmpError:
+        raise
+    except ValueError as err:
+        raise SingularError(f"{name}: {err}") from None
 
 
 @dataclass(frozen=True)
@@ -121,27 +146,39 @@ class CVAEDMP:
 
         Raises
         ------
-        TypeError
-            If ``dataset`` is not a Dataset.
-        ValueError
-            If a task has no trajectories, the DMP configuration does not fit the data, or
-            a demonstration ends where it starts (a singular frame).
+        ArgumentTypeError
+            (a TypeError) if ``dataset`` is not a Dataset.
+        DataError
+            If a task has no trajectories, there is a single training sample (one
+            demonstration without augmentation: the force's spread is undefined), a
+            demonstration ends where it starts (a singular frame), or training gives a
+            model that is not finite (then the model stays untrained).
+        ConfigError
+            If the DMP configuration does not fit the data.
         """
         if not isinstance(dataset, Dataset):
-            raise TypeError(f"dataset: expected a cvae_dmp.Dataset, got {type(dataset).__name__}")
+            raise ArgumentTypeError(
+                f"dataset: expected a cvae_dmp.Dataset, got {type(dataset).__name__}"
+            )
         counts = np.bincount(dataset.labels, minlength=dataset.n_tasks)
         if (counts == 0).any():
             empty = [dataset.task_names[i] for i in np.flatnonzero(counts == 0)]
-            raise ValueError(f"dataset: tasks {empty} have no trajectories")
-        dmp = self._dmp_for(dataset)
+            raise DataError(f"dataset: tasks {empty} have no trajectories")
         cfg = self.config
+        if len(dataset) * (1 + cfg.augment_per_demo) < 2:
+            raise DataError(
+                "dataset: one demonstration and augment_per_demo = 0 give a single training "
+                "sample, whose force spread is undefined; add demonstrations or augmentation"
+            )
+        dmp = self._dmp_for(dataset)
         rng = np.random.default_rng(cfg.seed)
         samples, source = augment(
             dataset.trajectories, dmp, cfg.augment_per_demo, cfg.augment_k, rng
         )
         y = torch.from_numpy(np.concatenate((dataset.trajectories, samples)))
         labels = torch.from_numpy(np.concatenate((dataset.labels, dataset.labels[source])))
-        canonical = to_canonical(y, y[:, 0], y[:, -1], dmp)
+        with _frames_of("dataset"):
+            canonical = to_canonical(y, y[:, 0], y[:, -1], dmp)
         force = self._targets(canonical, dmp)
         self.dmp, self.task_names = dmp, dataset.task_names
         self.force_mean = force.mean(0).float()
@@ -150,15 +187,7 @@ class CVAEDMP:
         x = ((force.float() - self.force_mean) / self.force_std).contiguous()
         with torch.random.fork_rng():
             torch.manual_seed(cfg.seed)
-            self.network = CVAE(
-                dmp.n_dims,
-                dmp.n_steps,
-                len(self.task_names),
-                cfg.latent_dim,
-                cfg.channels,
-                cfg.encoder_hidden,
-                cfg.decoder_hidden,
-            )
+            self.network = self._new_network()
         self._train(x, labels, progress)
         self._generator = torch.Generator().manual_seed(cfg.seed)
         self.task_scale = (
@@ -166,7 +195,27 @@ class CVAEDMP:
             if cfg.task_scale
             else torch.ones(len(self.task_names), dmp.n_dims, dtype=torch.float64)
         )
+        problem = self._problem()
+        if problem is not None:
+            self.network = None
+            raise DataError(
+                f"training gave a model that is not usable ({problem}); lower "
+                f"learning_rate or check the demonstrations"
+            )
         return self
+
+    def _new_network(self) -> CVAE:
+        """An untrained network of the sizes of ``dmp``, ``config`` and ``task_names``."""
+        dmp, cfg = self.dmp, self.config
+        return CVAE(
+            dmp.n_dims,
+            dmp.n_steps,
+            len(self.task_names),
+            cfg.latent_dim,
+            cfg.channels,
+            cfg.encoder_hidden,
+            cfg.decoder_hidden,
+        )
 
     def _targets(self, canonical: torch.Tensor, dmp: DMPConfig) -> torch.Tensor:
         """What the network learns of canonical trajectories: here their forces.
@@ -189,7 +238,7 @@ class CVAEDMP:
             scaling = "similarity" if dataset.n_dims <= 2 else "paper"
             return DMPConfig(n_dims=dataset.n_dims, n_steps=dataset.n_steps, scaling=scaling)
         if (self.dmp.n_dims, self.dmp.n_steps) != (dataset.n_dims, dataset.n_steps):
-            raise ValueError(
+            raise ConfigError(
                 f"dataset: trajectories of L={dataset.n_steps}, d={dataset.n_dims} do not fit "
                 f"the DMPConfig (n_steps={self.dmp.n_steps}, n_dims={self.dmp.n_dims})"
             )
@@ -261,13 +310,13 @@ class CVAEDMP:
 
         Raises
         ------
-        ValueError
+        SingularError
             If a frame is singular (the goal equals the start).
         """
         start, goal = start.double(), goal.double()
-        return to_canonical(goal[:, None], start, goal, self.dmp)[:, 0], frame_matrix(
-            start, goal, self.dmp
-        )
+        with _frames_of("start, goal"):
+            canonical = to_canonical(goal[:, None], start, goal, self.dmp)[:, 0]
+        return canonical, frame_matrix(start, goal, self.dmp)
 
     def _decode(self, z: torch.Tensor, tasks: torch.Tensor) -> torch.Tensor:
         """Canonical forces ``(n, L, d)`` float64 of latents ``(n, latent_dim)``."""
@@ -340,27 +389,37 @@ class CVAEDMP:
 
     def _points(self, name: str, value: object, n: int) -> torch.Tensor:
         """``value`` as finite float64 points, shape (n, d)."""
-        array = np.asarray(value, dtype=np.float64)
+        array = real_array(value, name).astype(np.float64)
         dims = self.dmp.n_dims
         if array.shape == (dims,):
             array = np.tile(array, (n, 1))
         if array.shape != (n, dims):
-            raise ValueError(
+            raise ShapeError(
                 f"{name}: expected shape ({dims},) or ({n}, {dims}), got {array.shape}"
             )
         if not np.isfinite(array).all():
-            raise ValueError(f"{name}: contains NaN or infinite values")
+            raise NonFiniteError(f"{name}: contains NaN or infinite values")
         return torch.from_numpy(np.ascontiguousarray(array))
 
-    def _batch_size(self, n: int | None, *values: object) -> int:
-        sizes = {np.shape(v)[0] for v in values if np.ndim(v) == 2}
+    def _batch_size(self, n: object, start: object, goal: object) -> int:
+        """The number of trajectories of ``n`` and the rows of ``start`` / ``goal``."""
+        if n is not None and (isinstance(n, bool) or not isinstance(n, (int, np.integer))):
+            raise ArgumentTypeError(f"n: expected an integer >= 1, got {n!r}")
+        shapes = [np.shape(real_array(v, name)) for name, v in (("start", start), ("goal", goal))]
+        sizes = {shape[0] for shape in shapes if len(shape) == 2}
         if len(sizes) > 1:
-            raise ValueError(f"start and goal: batch sizes differ ({sorted(sizes)})")
-        size = sizes.pop() if sizes else (1 if n is None else n)
+            raise ShapeError(f"start and goal: batch sizes differ ({sorted(sizes)})")
+        size = sizes.pop() if sizes else (1 if n is None else int(n))
         if n is not None and n != size:
-            raise ValueError(f"n={n} does not match the {size} starts / goals given")
+            raise ShapeError(f"n={n} does not match the {size} starts / goals given")
         if size < 1:
-            raise ValueError(f"n must be >= 1, got {size}")
+            raise OutOfRangeError(f"n: must be >= 1, got {size}")
+        limit = MAX_GENERATED_VALUES // (self.dmp.n_steps * self.dmp.n_dims)
+        if size > limit:
+            raise OutOfRangeError(
+                f"n: at most {limit} trajectories of {self.dmp.n_steps} x {self.dmp.n_dims} "
+                f"values per call ({MAX_GENERATED_VALUES} values), got {size}"
+            )
         return size
 
     def latents(self, n: int, sample: bool = True) -> torch.Tensor:
@@ -399,8 +458,13 @@ class CVAEDMP:
         ------
         UnknownTaskError
             For a task the model was not trained on.
-        ValueError
-            For starts or goals of the wrong shape, not finite, or equal (singular frame).
+        ArgumentTypeError
+            For an ``n`` that is not an integer.
+        CvaeDmpError
+            For starts or goals of the wrong shape (:class:`~cvae_dmp.ShapeError`), not
+            real or finite (:class:`~cvae_dmp.DataError`), equal (a singular frame), or more
+            than ``MAX_GENERATED_VALUES / (L d)`` trajectories
+            (:class:`~cvae_dmp.OutOfRangeError`).
         """
         index = self._task_index(task)
         size = self._batch_size(n, start, goal)
@@ -461,23 +525,28 @@ class CVAEDMP:
         Raises
         ------
         UnknownTaskError
-            For an unknown task.
-        ValueError
-            For inputs of the wrong shape or not finite, via times outside the run, a
-            via-point farther than ``config.max_via_distance`` from the untuned trajectory,
-            or ``steps`` < 1.
+            For an unknown task (also among the tasks of ``source``).
+        CvaeDmpError
+            For inputs of the wrong shape (latents of another size, positions of another
+            length) or not finite, via times outside the run, a via-point farther than
+            ``config.max_via_distance`` from the untuned trajectory, or ``steps`` < 1.
         """
         self._require_fitted()
         steps = self.config.finetune_steps if steps is None else steps
-        if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)) or steps < 1:
-            raise ValueError(f"steps: expected an integer >= 1, got {steps!r}")
+        if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)):
+            raise ArgumentTypeError(f"steps: expected an integer >= 1, got {steps!r}")
+        if steps < 1:
+            raise OutOfRangeError(f"steps: expected an integer >= 1, got {steps!r}")
         if isinstance(source, Trajectories):
+            self._check_trajectories(source)
             initial = source
             start = source.start if start is None else start
             goal = source.goal if goal is None else goal
         else:
             if start is None or goal is None:
-                raise ValueError("finetune: start and goal are needed when source is a task")
+                raise ArgumentTypeError(
+                    "start, goal: both are needed when source is a task or None"
+                )
             names = self.task_names if source is None else (source,)
             parts = [self.generate(name, start, goal, sample=sample) for name in names]
             initial = _concatenate(parts)
@@ -494,7 +563,7 @@ class CVAEDMP:
         far = (distance > self.config.max_via_distance).any(1)
         if far.reshape(n_blocks, -1).all(0).any():
             row = int(np.flatnonzero(far)[0])
-            raise ValueError(
+            raise DataError(
                 f"via_points: a via-point is {distance[row].max():.3g} from the untuned "
                 f"trajectory {row % (size // n_blocks)}, out of reach "
                 f"(max_via_distance = {self.config.max_via_distance})"
@@ -518,6 +587,47 @@ class CVAEDMP:
         )
         return result if source is not None else _best_task(result, len(self.task_names))
 
+    def _check_trajectories(self, source: Trajectories) -> None:
+        """Checks that ``source`` could come from :meth:`generate` of this model."""
+        n, (dims, length) = len(source.tasks), (self.dmp.n_dims, self.dmp.n_steps)
+        for task in source.tasks:
+            self._task_index(task)
+        shapes = {
+            "positions": (n, length, dims),
+            "latents": (n, self.config.latent_dim),
+        }
+        for name, shape in shapes.items():
+            array = real_array(getattr(source, name), f"source.{name}")
+            if array.shape != shape:
+                raise ShapeError(
+                    f"source.{name}: expected shape {shape} for this model, got {array.shape}"
+                )
+            if not np.isfinite(array).all():
+                raise NonFiniteError(f"source.{name}: contains NaN or infinite values")
+
+    def _problem(self) -> str | None:
+        """What makes the trained state unusable (shapes, NaN, infinities), or None."""
+        dmp, n_tasks = self.dmp, len(self.task_names)
+        expected = {
+            "force_mean": (dmp.n_steps, dmp.n_dims),
+            "force_std": (dmp.n_steps, dmp.n_dims),
+            "task_scale": (n_tasks, dmp.n_dims),
+        }
+        for name, shape in expected.items():
+            value = getattr(self, name)
+            if not isinstance(value, torch.Tensor) or not value.is_floating_point():
+                return f"{name} is a {type(value).__name__}, not a float tensor"
+            if tuple(value.shape) != shape:
+                return f"{name} has shape {tuple(value.shape)}, expected {shape}"
+            if not torch.isfinite(value).all():
+                return f"{name} holds NaN or infinite values"
+        if not (self.force_std > 0).all():
+            return "force_std is not positive"
+        for key, tensor in self.network.state_dict().items():
+            if tensor.is_floating_point() and not torch.isfinite(tensor).all():
+                return f"network weight {key} holds NaN or infinite values"
+        return None
+
     # ---------------------------------------------------------------- save / load
 
     def save(self, path: str | os.PathLike) -> None:
@@ -526,8 +636,19 @@ class CVAEDMP:
         Parameters
         ----------
         path : str or os.PathLike
+
+        Raises
+        ------
+        DataError
+            If the model is not usable (NaN or infinite weights or statistics): it is not
+            saved.
+        OSError
+            If the file cannot be written; the message names ``path``.
         """
         self._require_fitted()
+        problem = self._problem()
+        if problem is not None:
+            raise DataError(f"{os.fspath(path)}: not saving a model that is not usable ({problem})")
         io.save_model(
             path,
             {
@@ -556,32 +677,45 @@ class CVAEDMP:
         Raises
         ------
         ModelFileError
-            (a ValueError) if the file is missing, truncated, not a model or of another
-            format version; the message says which.
+            (a :class:`~cvae_dmp.CvaeDmpError`) if the file is missing, truncated, not a
+            model or of another format version, or its content is inconsistent: configs
+            out of their domain (sizes above their caps, unstable), task names that are not
+            distinct strings, weights whose shapes differ from the configuration's (checked
+            before anything is allocated), statistics of the wrong shape, type or not finite.
         """
+        name = os.fspath(path)
         content = io.load_model(path)
+
+        def inconsistent(reason: object) -> io.ModelFileError:
+            return io.ModelFileError(f"{name}: inconsistent model content ({reason})")
+
         try:
             model = cls(
                 ModelConfig.from_dict(content["model_config"]), DMPConfig(**content["dmp_config"])
             )
-            model.task_names = tuple(content["task_names"])
-            dmp, cfg = model.dmp, model.config
-            model.network = CVAE(
-                dmp.n_dims,
-                dmp.n_steps,
-                len(model.task_names),
-                cfg.latent_dim,
-                cfg.channels,
-                cfg.encoder_hidden,
-                cfg.decoder_hidden,
-            )
-            model.network.load_state_dict(content["state_dict"])
+            names = content["task_names"]
+            if not isinstance(names, list) or not names:
+                raise inconsistent("task_names is not a non-empty list")
+            if not all(isinstance(n, str) and n for n in names) or len(set(names)) != len(names):
+                raise inconsistent(f"task_names must be distinct non-empty str, got {names}")
+            model.task_names = tuple(names)
+            with torch.device("meta"):
+                wanted = {k: tuple(v.shape) for k, v in model._new_network().state_dict().items()}
+            state = content["state_dict"]
+            stored = {k: tuple(getattr(v, "shape", ())) for k, v in dict(state).items()}
+            if stored != wanted:
+                raise inconsistent("state_dict does not match the configuration's network")
+            model.network = model._new_network()
+            model.network.load_state_dict(state)
             model.force_mean, model.force_std = content["force_mean"], content["force_std"]
             model.task_scale = content["task_scale"]
+        except io.ModelFileError:
+            raise
         except (KeyError, TypeError, ValueError, RuntimeError) as err:
-            raise io.ModelFileError(
-                f"{os.fspath(path)}: inconsistent model content ({err})"
-            ) from None
+            raise inconsistent(err) from None
+        problem = model._problem()
+        if problem is not None:
+            raise inconsistent(problem)
         return model
 
     def with_config(self, **changes: object) -> CVAEDMP:

@@ -9,7 +9,9 @@ from typing import TYPE_CHECKING
 import numpy as np
 import torch
 
+from cvae_dmp.data.loaders import real_array
 from cvae_dmp.dynamics import DMPConfig, via_point_distance
+from cvae_dmp.errors import NonFiniteError, OutOfRangeError, ShapeError
 
 if TYPE_CHECKING:
     from cvae_dmp.model.cvae_dmp import CVAEDMP
@@ -49,35 +51,37 @@ class ViaPoints:
 
         Raises
         ------
-        ValueError
-            For wrong shapes, no points, non-finite values or times outside the run.
+        ShapeError
+            For wrong shapes or no points.
+        DataError
+            For values that are not real numbers, not finite, or times outside the run.
         """
-        array = np.asarray(points, dtype=np.float64)
+        array = real_array(points, "via_points").astype(np.float64)
         dims = dmp.n_dims
         if array.ndim == 2:
             array = np.broadcast_to(array, (size, *array.shape))
         if array.ndim != 3 or array.shape[0] != size or array.shape[2] != dims:
-            raise ValueError(
+            raise ShapeError(
                 f"via_points: expected shape (M, {dims}) or ({size}, M, {dims}), got "
                 f"{np.shape(points)}"
             )
         if array.shape[1] == 0:
-            raise ValueError("via_points: expected at least one via-point")
+            raise ShapeError("via_points: expected at least one via-point")
         if not np.isfinite(array).all():
-            raise ValueError("via_points: contains NaN or infinite values")
+            raise NonFiniteError("via_points: contains NaN or infinite values")
         index = None
         if times is not None:
-            stamps = np.asarray(times, dtype=np.float64)
+            stamps = real_array(times, "via_times").astype(np.float64)
             stamps = np.broadcast_to(stamps, array.shape[:2]) if stamps.ndim == 1 else stamps
             if stamps.shape != array.shape[:2]:
-                raise ValueError(
+                raise ShapeError(
                     f"via_times: expected shape ({array.shape[1]},) or {array.shape[:2]}, got "
                     f"{np.shape(times)}"
                 )
             if not (
                 np.isfinite(stamps).all() and (stamps >= 0).all() and (stamps <= dmp.run_time).all()
             ):
-                raise ValueError(f"via_times: must lie in [0, run_time = {dmp.run_time}]")
+                raise OutOfRangeError(f"via_times: must lie in [0, run_time = {dmp.run_time}]")
             index = torch.from_numpy(stamps / dmp.dt)
         return cls(torch.from_numpy(np.array(array)), index)
 

@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import os
-import tempfile
 from pathlib import Path
 from typing import Any
 
 import torch
+
+from cvae_dmp._files import write_atomically
+from cvae_dmp.errors import ModelFileError
 
 __all__ = ["FORMAT", "FORMAT_VERSION", "ModelFileError", "load_model", "save_model"]
 
@@ -15,33 +17,26 @@ FORMAT = "cvae_dmp.model"
 FORMAT_VERSION = 1
 
 
-class ModelFileError(ValueError):
-    """A model file that cannot be read: missing, truncated, not a model or another version."""
-
-
 def save_model(path: str | os.PathLike, content: dict[str, Any]) -> None:
     """Write ``content`` with the format tag and version, atomically.
 
-    The archive goes to a temporary file in the same folder, is flushed to disk, and then
-    replaces ``path``, so a reader never sees a partial file.
+    See :func:`cvae_dmp._files.write_atomically`: a reader never sees a partial file, the
+    file gets the umask's mode, a symbolic link is written through, and no temporary file
+    is left behind.
 
     Parameters
     ----------
     path : str or os.PathLike
     content : dict
         Tensors, numbers, strings, lists and dicts of them.
+
+    Raises
+    ------
+    OSError
+        If the file cannot be written; the message names ``path``.
     """
-    target = Path(path)
-    handle, temporary = tempfile.mkstemp(prefix=f".{target.name}.", dir=target.parent or ".")
-    try:
-        with os.fdopen(handle, "wb") as stream:
-            torch.save({"format": FORMAT, "version": FORMAT_VERSION, **content}, stream)
-            stream.flush()
-            os.fsync(stream.fileno())
-        os.replace(temporary, target)
-    except BaseException:
-        Path(temporary).unlink(missing_ok=True)
-        raise
+    archive = {"format": FORMAT, "version": FORMAT_VERSION, **content}
+    write_atomically(path, lambda stream: torch.save(archive, stream))
 
 
 def load_model(path: str | os.PathLike) -> dict[str, Any]:
