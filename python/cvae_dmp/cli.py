@@ -1,14 +1,16 @@
-"""The ``cvae-dmp`` command line: train, generate, finetune, evaluate, plot and the demo.
+"""The ``cvae-dmp`` command line: train, generate, finetune, evaluate, plot, demo, robot.
 
 Bad input (an unknown task, wrong dimensions, NaN demonstrations, an empty data set, a
-via-point out of reach, a missing or broken file) ends with exit code 2 and a message
-naming the problem.
+via-point out of reach, a missing or broken file, an output that cannot be written, a
+missing optional extra) ends with exit code 2 and one line on stderr naming the problem,
+checked before any long work; ``cvae-dmp --debug ...`` shows the traceback instead.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 from collections.abc import Callable, Sequence
@@ -18,22 +20,79 @@ from typing import Any
 
 import numpy as np
 
+from cvae_dmp._files import write_atomically
 from cvae_dmp.data import Dataset
+from cvae_dmp.errors import CvaeDmpError
 from cvae_dmp.evaluation import BASELINES, evaluate, make_baselines, task_names, write_report
 from cvae_dmp.evaluation.figures import write_figures
 from cvae_dmp.evaluation.protocol import markdown
 from cvae_dmp.model import CVAEDMP, ModelConfig, Trajectories
-from cvae_dmp.robot.cli import add_parser as add_robot
 
 __all__ = ["FORMATS", "PAPER_TASKS", "build_parser", "load_dataset", "main", "table"]
 
 FORMATS = ("builtin", "smnist", "author", "lasa", "npz")
 PAPER_TASKS = ("1", "2", "3", "7")
 OUTPUT_SUFFIXES = (".npz", ".csv")
+#: How to install what ``cvae-dmp robot`` needs.
+ROBOT_EXTRA = "pip install 'cvae_dmp[robot]'"
+#: Exceptions that bad input causes: one line on stderr and exit status 2.
+USER_ERRORS = (CvaeDmpError, ValueError, KeyError, OSError, ImportError, MemoryError)
 
 
-class InputError(ValueError):
+class InputError(CvaeDmpError):
     """Bad command-line input; the message names the option and the problem."""
+
+
+def writable_file(path: str, option: str) -> Path:
+    """Checks, before any work, that ``path`` can be written as a file (creating its folder).
+
+    Parameters
+    ----------
+    path : str
+    option : str
+        The option named in the error, e.g. ``"--out"``.
+
+    Returns
+    -------
+    Path
+
+    Raises
+    ------
+    InputError
+        If ``path`` is a folder, or its folder cannot be created or written to.
+    """
+    out = Path(path)
+    if out.is_dir():
+        raise InputError(f"{option} {path}: is a folder, expected a file")
+    writable_folder(str(out.parent), option, what=path)
+    if out.exists() and not os.access(out, os.W_OK):
+        raise InputError(f"{option} {path}: cannot write to it (permission denied)")
+    return out
+
+
+def writable_folder(path: str, option: str, what: str | None = None) -> Path:
+    """Creates folder ``path`` if needed and checks that it can be written to.
+
+    Raises
+    ------
+    InputError
+        If the folder cannot be created or written to; naming ``option`` and ``what``
+        (``path`` by default).
+    """
+    folder = Path(path)
+    try:
+        folder.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise InputError(
+            f"{option} {what or path}: cannot create {folder} ({err.strerror})"
+        ) from None
+    if not os.access(folder, os.W_OK | os.X_OK):
+        raise InputError(f"{option} {what or path}: cannot write in {folder} (permission denied)")
+    return folder
+
+
+def _write_text(path: str, text: str) -> None:
+    write_atomically(path, lambda stream: stream.write(text.encode()))
 
 
 def load_dataset(data: str | None, data_format: str, tasks: Sequence[str] | None) -> Dataset:
@@ -114,11 +173,9 @@ def _load_model(path: str) -> CVAEDMP:
 
 
 def _output(path: str) -> Path:
-    out = Path(path)
-    if out.suffix not in OUTPUT_SUFFIXES:
+    if Path(path).suffix not in OUTPUT_SUFFIXES:
         raise InputError(f"--out {path}: expected a .npz or .csv file")
-    out.parent.mkdir(parents=True, exist_ok=True)
-    return out
+    return writable_file(path, "--out")
 
 
 def _write_trajectories(positions: np.ndarray, tasks: Sequence[str], out: Path) -> None:
@@ -144,6 +201,7 @@ def _baselines(args: argparse.Namespace, model: CVAEDMP, config: ModelConfig) ->
 
 
 def _train(args: argparse.Namespace) -> None:
+    writable_file(args.out, "--out")
     dataset = load_dataset(args.data, args.format, args.tasks)
     begin = time.perf_counter()
     model = CVAEDMP(_config(args)).fit(dataset, progress=False)
@@ -178,6 +236,9 @@ def _finetune(args: argparse.Namespace) -> None:
 
 
 def _evaluate(args: argparse.Namespace) -> None:
+    for option, path in (("--json", args.json), ("--markdown", args.markdown)):
+        if path:
+            writable_file(path, option)
     dataset = load_dataset(args.data, args.format, args.tasks)
     config = _config(args)
     model = _load_model(args.model) if args.model else CVAEDMP(config)
@@ -190,15 +251,14 @@ def _evaluate(args: argparse.Namespace) -> None:
     )
     text = json.dumps(table(report), indent=2)
     if args.json:
-        Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.json).write_text(text + "\n")
+        _write_text(args.json, text + "\n")
     if args.markdown:
-        Path(args.markdown).parent.mkdir(parents=True, exist_ok=True)
-        Path(args.markdown).write_text(markdown(report))
+        _write_text(args.markdown, markdown(report))
     print(text)
 
 
 def _plot(args: argparse.Namespace) -> None:
+    writable_folder(args.out, "--out")
     model = _load_model(args.model)
     dataset = load_dataset(args.data, args.format, args.tasks or model.task_names)
     for path in write_figures(model, dataset, args.out, seed=args.seed):
@@ -206,8 +266,7 @@ def _plot(args: argparse.Namespace) -> None:
 
 
 def _demo(args: argparse.Namespace) -> None:
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = writable_folder(args.out, "--out")
     dataset = Dataset.builtin(digits=PAPER_TASKS, seed=args.seed)
     config = _config(args)
     model = CVAEDMP(config)
@@ -227,6 +286,26 @@ def _demo(args: argparse.Namespace) -> None:
         f"wrote {json_path}, {md_path}, {out / 'model.pt'} and {len(figures)} figures in "
         f"{out / 'figures'}"
     )
+
+
+def _robot(args: argparse.Namespace) -> None:
+    """Runs ``cvae-dmp robot`` of :mod:`cvae_dmp.robot.cli`, imported only here."""
+    try:
+        from cvae_dmp.robot import cli as robot_cli
+    except ModuleNotFoundError as err:
+        if (err.name or "").startswith("cvae_dmp"):
+            raise
+        raise InputError(
+            f"needs the robot extra (the module {err.name!r} is not installed): {ROBOT_EXTRA}"
+        ) from None
+    parser = argparse.ArgumentParser(prog="cvae-dmp")
+    robot_cli.add_parser(parser.add_subparsers(dest="command", required=True))
+    robot_args = parser.parse_args(["robot", *args.arguments])
+    if robot_args.json:
+        writable_file(robot_args.json, "--json")
+    if robot_args.render:
+        writable_folder(robot_args.render, "--render")
+    robot_args.run(robot_args)
 
 
 # ------------------------------------------------------------------------ parsers
@@ -331,6 +410,18 @@ def add_plot(commands: argparse._SubParsersAction) -> None:
     sub.set_defaults(run=_plot)
 
 
+def add_robot(commands: argparse._SubParsersAction) -> None:
+    """Register ``robot``; its options are parsed by :mod:`cvae_dmp.robot.cli` when it runs,
+    so that the robot extra (gymnasium, PyBullet) is imported by this command only."""
+    sub = commands.add_parser(
+        "robot",
+        help=f"run seeded reach / push / pick-and-place episodes in PyBullet "
+        f"(needs the robot extra: {ROBOT_EXTRA}; 'cvae-dmp robot --help' for its options)",
+        add_help=False,
+    )
+    sub.set_defaults(run=_robot)
+
+
 def add_demo(commands: argparse._SubParsersAction) -> None:
     """Register ``demo``."""
     sub = commands.add_parser(
@@ -358,7 +449,12 @@ COMMANDS: tuple[Callable[[argparse._SubParsersAction], None], ...] = (
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``cvae-dmp``, with the subcommands of :data:`COMMANDS`."""
-    parser = argparse.ArgumentParser(prog="cvae-dmp", description=__doc__)
+    parser = argparse.ArgumentParser(
+        prog="cvae-dmp", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    parser.add_argument(
+        "--debug", action="store_true", help="show the traceback of an error (before the command)"
+    )
     commands = parser.add_subparsers(dest="command", required=True)
     for register in COMMANDS:
         register(commands)
@@ -376,15 +472,33 @@ def main(argv: Sequence[str] | None = None) -> int:
     Returns
     -------
     int
-        0 on success, 2 for bad input (the message on stderr). Malformed options exit
-        through argparse (also with 2).
+        0 on success, 2 for bad input (one line on stderr), 1 for an internal error (one
+        line; ``--debug`` shows its traceback). Malformed options exit through argparse
+        (also with 2).
     """
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    args, extra = parser.parse_known_args(argv)
+    if args.command == "robot":
+        args.arguments = extra
+    elif extra:
+        parser.error(f"unrecognized arguments: {' '.join(extra)}")
     try:
         args.run(args)
-    except (ValueError, KeyError, OSError, ImportError) as err:
-        print(f"cvae-dmp {args.command}: {err}", file=sys.stderr)
+    except USER_ERRORS as err:
+        if args.debug:
+            raise
+        message = str(err).strip().splitlines() or [type(err).__name__]
+        print(f"cvae-dmp {args.command}: {message[0]}", file=sys.stderr)
         return 2
+    except Exception as err:
+        if args.debug:
+            raise
+        print(
+            f"cvae-dmp {args.command}: internal error {type(err).__name__}: {err} "
+            f"(run with --debug for the traceback)",
+            file=sys.stderr,
+        )
+        return 1
     return 0
 
 
