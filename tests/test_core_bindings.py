@@ -1,5 +1,8 @@
 """The private extension itself: misuse raises ValueError or TypeError, never a panic."""
 
+import ast
+from pathlib import Path
+
 import numpy as np
 import pytest
 from cvae_dmp import DMPConfig, _core
@@ -31,3 +34,12 @@ CASES = {
 def test_misuse_raises_a_python_error(call):
     with pytest.raises((ValueError, TypeError)):
         call()
+
+
+def test_the_stub_declares_exactly_the_extension() -> None:
+    """``_core.pyi`` names every public function and class of the extension, and no more."""
+    package = Path(_core.__file__).parent
+    assert (package / "py.typed").is_file()
+    tree = ast.parse((package / "_core.pyi").read_text())
+    declared = {node.name for node in tree.body if isinstance(node, ast.FunctionDef | ast.ClassDef)}
+    assert declared == {name for name in dir(_core) if not name.startswith("_")}
