@@ -1,0 +1,223 @@
+"""Fuzzing the public functions, the configuration and the loaders (hypothesis): every call
+ends in a CvaeDmpError or a finite, correct result; nothing else (no other exception, no
+NaN, no abort)."""
+
+from __future__ import annotations
+
+import csv
+import io
+
+import numpy as np
+import pytest
+import torch
+from api_cases import ARGS, B, D, L, M, N, call, outputs
+from cvae_dmp import CvaeDmpError, DataError, Dataset, DMPConfig, rollout
+from hypothesis import HealthCheck, event, given, settings
+from hypothesis import strategies as st
+
+SETTINGS = settings(
+    max_examples=120,
+    deadline=None,
+    derandomize=True,
+    suppress_health_check=[HealthCheck.too_slow, HealthCheck.data_too_large],
+)
+
+#: Values that stress the core: ordinary, huge, tiny, zero, NaN and infinities.
+VALUES = st.one_of(
+    st.floats(-10.0, 10.0),
+    st.sampled_from([0.0, 1e-170, -1e-300, 1e154, -1e200, 1e300, np.nan, np.inf, -np.inf]),
+)
+SIZES = {"B": B, "L": L, "d": D, "N": N, "M": M}
+
+
+@st.composite
+def argument(draw, axes: str) -> np.ndarray:
+    """An array for an argument with ``axes``, mostly of the right shape, of any values."""
+    shape = [SIZES[a] for a in axes]
+    if draw(st.integers(0, 9)) == 0:  # a wrong size in one axis, or a wrong rank
+        if draw(st.booleans()) and shape:
+            shape[draw(st.integers(0, len(shape) - 1))] += draw(st.sampled_from([-1, 1, 5]))
+        else:
+            shape = shape[1:] if draw(st.booleans()) else [1, *shape]
+    shape = [max(size, 0) for size in shape]
+    clean = draw(st.integers(0, 3)) > 0  # mostly ordinary values, so that calls succeed too
+    fill = draw(st.lists(st.floats(-2.0, 2.0) if clean else VALUES, min_size=1, max_size=4))
+    values = np.resize(np.array(fill), int(np.prod(shape)))
+    noise = draw(st.floats(0.0, 1.0))
+    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
+    return (values + noise * rng.standard_normal(values.shape)).reshape(shape)
+
+
+@st.composite
+def call_arguments(draw) -> tuple[str, dict]:
+    name = draw(st.sampled_from(sorted(ARGS)))
+    arrays = {arg: draw(argument(axes)) for arg, axes in ARGS[name].items()}
+    if name == "step":
+        arrays["k"] = np.asarray(
+            draw(st.lists(st.sampled_from([0, 3, L, 2**62, 2**63 - 1]), min_size=B, max_size=B)),
+            dtype=np.uint64,
+        )
+    return name, arrays
+
+
+def _check_finite(result) -> None:
+    for out in outputs(result):
+        values = out.detach().numpy() if isinstance(out, torch.Tensor) else np.asarray(out)
+        assert np.isfinite(values.astype(np.float64)).all()
+
+
+@settings(SETTINGS, max_examples=300)
+@given(case=call_arguments(), use_torch=st.booleans())
+def test_public_functions(case, use_torch) -> None:
+    name, arrays = case
+    if use_torch:
+        arrays = {k: torch.from_numpy(np.ascontiguousarray(v)) for k, v in arrays.items()}
+    try:
+        result = call(name, arrays)
+    except CvaeDmpError as err:
+        event(f"{name}: {type(err).__name__}")
+        assert str(err)
+        return
+    event(f"{name}: a result")
+    _check_finite(result)
+    if name == "rollout":  # correct: the rollout starts at y0
+        y0 = np.asarray(arrays["y0"], dtype=np.float64)
+        np.testing.assert_array_equal(np.asarray(result)[:, 0], np.broadcast_to(y0, (B, D)))
+
+
+def _mostly(draw, usual: st.SearchStrategy, unusual: st.SearchStrategy):
+    """A draw from ``usual`` three times in four, else from ``unusual``."""
+    return draw(usual if draw(st.integers(0, 3)) else unusual)
+
+
+@st.composite
+def config_fields(draw) -> dict:
+    fields = {
+        "n_steps": _mostly(
+            draw, st.integers(20, 400), st.sampled_from([-3, 2, 5, 16, 10**7, 10**9, 2**70])
+        ),
+        "n_basis": _mostly(draw, st.integers(2, 60), st.sampled_from([-1, 1, 10**5, 2**64])),
+        "n_dims": _mostly(draw, st.integers(1, 2), st.sampled_from([0, 3, 10**6])),
+        "alpha_z": _mostly(draw, st.floats(1.0, 40.0), st.sampled_from([-1.0, 200.0, 1e4, np.nan])),
+        "alpha_x": _mostly(draw, st.floats(0.1, 10.0), st.sampled_from([0.0, 1000.0, np.inf])),
+        "tau": draw(st.floats(0.5, 5.0)),
+        "run_time": draw(st.floats(0.1, 2.0)),
+        "scaling": _mostly(draw, st.sampled_from(["none", "paper"]), st.just("bogus")),
+    }
+    if draw(st.booleans()):
+        fields["beta_z"] = draw(st.floats(0.1, 50.0))
+    return fields
+
+
+@SETTINGS
+@given(fields=config_fields())
+def test_configurations(fields) -> None:
+    """A configuration is rejected naming a field, or it is stable: a unit step stays
+    bounded (the issue's unstable ones reached 1e4 to inf)."""
+    try:
+        cfg = DMPConfig(**fields)
+    except CvaeDmpError as err:
+        event(type(err).__name__)
+        assert any(name in str(err) for name in fields), err
+        return
+    event("a stable configuration")
+    assert np.isfinite(cfg.basis).all()
+    y = rollout(np.zeros((cfg.n_steps, cfg.n_dims)), np.zeros(cfg.n_dims), np.ones(cfg.n_dims), cfg)
+    assert np.abs(y).max() < 100.0
+
+
+ARRAY_KINDS = st.sampled_from(["float", "int", "complex", "bool", "str", "bytes", "huge_int"])
+
+
+def _array(kind: str, shape: tuple[int, ...], rng: np.random.Generator) -> np.ndarray:
+    values = rng.normal(size=shape)
+    return {
+        "float": values,
+        "int": np.rint(values * 3).astype(np.int64),
+        "complex": values + 1j,
+        "bool": values > 0,
+        "str": values.astype(str),
+        "bytes": values.astype(str).astype(bytes),
+        "huge_int": np.full(shape, 10**12, dtype=np.int64),
+    }[kind]
+
+
+@st.composite
+def npz_arrays(draw) -> dict[str, np.ndarray]:
+    """The npz layout's arrays: a valid set with at most one array of another kind or shape,
+    or a key left out."""
+    rng = np.random.default_rng(draw(st.integers(0, 2**16)))
+    b, steps, d = draw(st.integers(1, 4)), draw(st.integers(2, 6)), draw(st.integers(1, 3))
+    k = draw(st.integers(1, 3))
+    arrays = {
+        "trajectories": rng.normal(size=(b, steps, d)),
+        "labels": rng.integers(0, k, b),
+        "task_names": np.array([f"task{i}" for i in range(k)]),
+    }
+    if draw(st.booleans()):
+        name = draw(st.sampled_from(sorted(arrays)))
+        shape = tuple(draw(st.lists(st.integers(0, 4), max_size=3)))
+        arrays[name] = _array(draw(ARRAY_KINDS), shape, rng)
+    for name in draw(st.sets(st.sampled_from(["labels", "task_names"]), max_size=1)):
+        del arrays[name]
+    return arrays
+
+
+@SETTINGS
+@given(arrays=npz_arrays())
+def test_npz_loader(tmp_path_factory, arrays) -> None:
+    path = tmp_path_factory.mktemp("npz") / "d.npz"
+    with open(path, "wb") as stream:
+        np.savez(stream, **arrays)
+    _check_dataset(lambda: Dataset.from_npz(path))
+
+
+@st.composite
+def csv_rows(draw) -> list[list[str]]:
+    """The csv layout: a valid table with at most one cell replaced, or a row dropped."""
+    d, steps = draw(st.integers(1, 2)), draw(st.integers(2, 5))
+    points = st.lists(st.tuples(*[st.floats(-5, 5)] * d), min_size=steps, max_size=steps)
+    rows = [
+        [str(i), draw(st.sampled_from("ab")), repr(t / (steps - 1)), *map(repr, point)]
+        for i in range(draw(st.integers(1, 3)))
+        for t, point in enumerate(draw(points))
+    ]
+    if draw(st.booleans()):
+        row, column = draw(st.integers(0, len(rows) - 1)), draw(st.integers(0, d + 2))
+        cell = st.sampled_from(["", "a", "nan", "inf", "-1e308", "1e309", "0.0", "1"])
+        rows[row][column] = draw(cell)
+    if draw(st.booleans()):
+        del rows[draw(st.integers(0, len(rows) - 1))]
+    return [["trajectory", "task", "t", *"xy"[:d]], *rows]
+
+
+@SETTINGS
+@given(rows=csv_rows())
+def test_csv_loader(tmp_path_factory, rows) -> None:
+    text = io.StringIO()
+    csv.writer(text).writerows(rows)
+    path = tmp_path_factory.mktemp("csv") / "d.csv"
+    path.write_text(text.getvalue())
+    _check_dataset(lambda: Dataset.from_csv(path))
+
+
+def _check_dataset(load) -> None:
+    """``load()`` raises a CvaeDmpError or gives a valid, finite data set."""
+    try:
+        data = load()
+    except CvaeDmpError as err:
+        event(type(err).__name__)
+        assert str(err)
+        return
+    event("a data set")
+    assert np.isfinite(data.trajectories).all() and data.trajectories.ndim == 3
+    assert ((data.labels >= 0) & (data.labels < data.n_tasks)).all()
+    assert all(isinstance(name, str) and name for name in data.task_names)
+
+
+@pytest.mark.parametrize("content", [b"", b"\x00" * 7, b"PK\x05\x06" + b"\x00" * 18])
+def test_npz_loader_on_garbage(tmp_path, content) -> None:
+    path = tmp_path / "g.npz"
+    path.write_bytes(content)
+    with pytest.raises(DataError, match=r"g\.npz"):
+        Dataset.from_npz(path)
