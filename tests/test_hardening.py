@@ -368,3 +368,16 @@ def test_csv_times_must_be_finite_and_distinct(tmp_path, time, match) -> None:
     path.write_text(f"trajectory,task,t,x\n0,a,0.0,1.0\n0,a,{time},2.0\n0,a,0.5,3.0\n")
     with pytest.raises(DataError, match=match):
         Dataset.from_csv(path)
+
+
+@pytest.mark.parametrize(
+    ("fields", "error", "match"),
+    [
+        ({"n_per_task": 10**9}, OutOfRangeError, "n_per_task"),
+        ({"n_steps": 10**9}, OutOfRangeError, "n_steps"),
+        ({"digits": ("x",)}, UnknownTaskError, "unknown digits"),
+    ],
+)
+def test_builtin_data_sizes_are_bounded(fields, error, match) -> None:
+    with pytest.raises(error, match=match):
+        Dataset.builtin(**fields)

@@ -11,6 +11,11 @@ from typing import Literal
 import numpy as np
 from scipy.ndimage import gaussian_filter1d
 
+from cvae_dmp.errors import ConfigError, NonFiniteError, OutOfRangeError, ShapeError
+
+#: The most points a resampled path may have (the cap on ``DMPConfig.n_steps``).
+MAX_STEPS = 1_000_000
+
 ResampleBy = Literal["arclength", "index"]
 NormalizeMode = Literal["per_axis", "uniform"]
 
@@ -40,17 +45,21 @@ def resample(path: np.ndarray, n_steps: int, by: ResampleBy = "arclength") -> np
 
     Raises
     ------
-    ValueError
-        If ``path`` is not a non-empty 2-D array of finite values, if ``n_steps < 2`` or
-        if ``by`` is unknown.
+    CvaeDmpError
+        If ``path`` is not a non-empty 2-D array (:class:`~cvae_dmp.ShapeError`) of finite
+        values (:class:`~cvae_dmp.NonFiniteError`), if ``n_steps`` is not in ``[2,
+        MAX_STEPS]`` (:class:`~cvae_dmp.OutOfRangeError`) or if ``by`` is unknown
+        (:class:`~cvae_dmp.ConfigError`).
     """
     points = np.asarray(path, dtype=np.float64)
     if points.ndim != 2 or points.shape[0] == 0 or points.shape[1] == 0:
-        raise ValueError(f"path must have shape (n, d) with n, d >= 1, got shape {points.shape}")
+        raise ShapeError(f"path must have shape (n, d) with n, d >= 1, got shape {points.shape}")
     if not np.all(np.isfinite(points)):
-        raise ValueError("path contains NaN or infinite values")
+        raise NonFiniteError("path contains NaN or infinite values")
     if n_steps < 2:
-        raise ValueError(f"n_steps must be at least 2, got {n_steps}")
+        raise OutOfRangeError(f"n_steps must be at least 2, got {n_steps}")
+    if n_steps > MAX_STEPS:
+        raise OutOfRangeError(f"n_steps must be at most {MAX_STEPS}, got {n_steps}")
     if by == "index":
         position = np.arange(points.shape[0], dtype=np.float64)
     elif by == "arclength":
@@ -59,7 +68,7 @@ def resample(path: np.ndarray, n_steps: int, by: ResampleBy = "arclength") -> np
         points = points[moves]
         position = np.concatenate(([0.0], np.cumsum(step[step > 0.0])))
     else:
-        raise ValueError(f'by must be "arclength" or "index", got {by!r}')
+        raise ConfigError(f'by must be "arclength" or "index", got {by!r}')
     if points.shape[0] == 1:
         return np.repeat(points, n_steps, axis=0)
     query = np.linspace(position[0], position[-1], n_steps)
@@ -87,14 +96,16 @@ def normalize_unit_box(trajectories: np.ndarray, mode: NormalizeMode = "per_axis
 
     Raises
     ------
-    ValueError
-        If ``trajectories`` is not 3-D or ``mode`` is unknown.
+    ShapeError
+        If ``trajectories`` is not 3-D.
+    ConfigError
+        If ``mode`` is unknown.
     """
     x = np.asarray(trajectories, dtype=np.float64)
     if x.ndim != 3:
-        raise ValueError(f"trajectories must have shape (B, L, d), got shape {x.shape}")
+        raise ShapeError(f"trajectories must have shape (B, L, d), got shape {x.shape}")
     if mode not in ("per_axis", "uniform"):
-        raise ValueError(f'mode must be "per_axis" or "uniform", got {mode!r}')
+        raise ConfigError(f'mode must be "per_axis" or "uniform", got {mode!r}')
     if x.size == 0:
         return x.copy()
     low = x.min(axis=1, keepdims=True)
@@ -127,14 +138,16 @@ def smooth(path: np.ndarray, sigma: float) -> np.ndarray:
 
     Raises
     ------
-    ValueError
-        If ``path`` is not 2-D or ``sigma`` is negative.
+    ShapeError
+        If ``path`` is not 2-D.
+    OutOfRangeError
+        If ``sigma`` is negative.
     """
     points = np.asarray(path, dtype=np.float64)
     if points.ndim != 2:
-        raise ValueError(f"path must have shape (n, d), got shape {points.shape}")
+        raise ShapeError(f"path must have shape (n, d), got shape {points.shape}")
     if sigma < 0:
-        raise ValueError(f"sigma must be non-negative, got {sigma}")
+        raise OutOfRangeError(f"sigma must be non-negative, got {sigma}")
     if sigma == 0:
         return points.copy()
     return gaussian_filter1d(points, sigma, axis=0, mode="nearest")

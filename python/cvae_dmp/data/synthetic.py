@@ -30,6 +30,8 @@ import numpy as np
 from scipy.interpolate import make_interp_spline
 from scipy.ndimage import gaussian_filter1d, maximum_filter1d
 
+from cvae_dmp.errors import DataError, OutOfRangeError, UnknownTaskError
+
 Piece = tuple[tuple[float, float], ...]
 Stroke = tuple[Piece, ...]
 
@@ -107,6 +109,9 @@ TEMPLATES: dict[str, tuple[Stroke, ...]] = {
 #: The digits the generator knows, in order.
 DIGITS: tuple[str, ...] = tuple(TEMPLATES)
 
+#: The most values (trajectories x steps x 2) one call generates: 2 GiB of float64.
+MAX_VALUES = 2**28
+
 _JITTER = 0.035  # standard deviation of the control-point jitter, in units of the square
 _JITTER_CORRELATION = 0.6  # AR(1) coefficient of the jitter along the stroke
 _DENSE = 400  # spline evaluations per piece for the arclength / effort tables
@@ -145,19 +150,29 @@ def synthetic_digits(
 
     Raises
     ------
-    ValueError
-        If a digit is unknown or repeated, or ``n_per_task`` or ``n_steps`` is too small.
+    UnknownTaskError
+        If a digit is unknown (or none is given).
+    DataError
+        If a digit repeats.
+    OutOfRangeError
+        If ``n_per_task`` or ``n_steps`` is too small, or the set would hold more than
+        ``MAX_VALUES`` values.
     """
     digits = tuple(digits)
     unknown = [digit for digit in digits if digit not in TEMPLATES]
     if unknown or not digits:
-        raise ValueError(f"unknown digits {unknown}; choose from {list(DIGITS)}")
+        raise UnknownTaskError(f"unknown digits {unknown}; choose from {list(DIGITS)}")
     if len(set(digits)) != len(digits):
-        raise ValueError(f"digits must not repeat, got {list(digits)}")
+        raise DataError(f"digits must not repeat, got {list(digits)}")
     if n_per_task < 1:
-        raise ValueError(f"n_per_task must be at least 1, got {n_per_task}")
+        raise OutOfRangeError(f"n_per_task must be at least 1, got {n_per_task}")
     if n_steps < 2:
-        raise ValueError(f"n_steps must be at least 2, got {n_steps}")
+        raise OutOfRangeError(f"n_steps must be at least 2, got {n_steps}")
+    if len(digits) * n_per_task * n_steps * 2 > MAX_VALUES:
+        raise OutOfRangeError(
+            f"n_per_task * n_steps: {len(digits)} digits x {n_per_task} x {n_steps} x 2 "
+            f"values exceed {MAX_VALUES}"
+        )
     trajectories = np.empty((len(digits) * n_per_task, n_steps, 2))
     for position, digit in enumerate(digits):
         rng = np.random.default_rng([seed, DIGITS.index(digit)])
