@@ -73,6 +73,18 @@ def writable_file(path: str, option: str) -> Path:
 def writable_folder(path: str, option: str, what: str | None = None) -> Path:
     """Creates folder ``path`` if needed and checks that it can be written to.
 
+    Parameters
+    ----------
+    path : str
+    option : str
+        The option named in the error, e.g. ``"--render"``.
+    what : str, optional
+        The path named in the error (the file to write in the folder); ``path`` by default.
+
+    Returns
+    -------
+    Path
+
     Raises
     ------
     InputError
@@ -84,7 +96,7 @@ def writable_folder(path: str, option: str, what: str | None = None) -> Path:
         folder.mkdir(parents=True, exist_ok=True)
     except OSError as err:
         raise InputError(
-            f"{option} {what or path}: cannot create {folder} ({err.strerror})"
+            f"{option} {what or path}: cannot create {folder} ({err.strerror or err})"
         ) from None
     if not os.access(folder, os.W_OK | os.X_OK):
         raise InputError(f"{option} {what or path}: cannot write in {folder} (permission denied)")
