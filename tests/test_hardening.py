@@ -234,6 +234,8 @@ def test_model_arguments_are_named(model) -> None:
         model.finetune(wrong, via_points=[[0.5, 0.5]])
     with pytest.raises(SingularError, match="start, goal"):
         model.generate("1", [0.5, 0.5], [0.5, 0.5])
+    with pytest.raises(OutOfRangeError, match=r"\bsteps\b"):
+        model.finetune(untuned, via_points=[[0.5, 0.5]], steps=10**7)
 
 
 @pytest.mark.parametrize(

@@ -35,6 +35,8 @@ PAPER_TASKS = ("1", "2", "3", "7")
 OUTPUT_SUFFIXES = (".npz", ".csv")
 #: How to install what ``cvae-dmp robot`` needs.
 ROBOT_EXTRA = "pip install 'cvae_dmp[robot]'"
+#: The most random goals per task of ``evaluate`` and ``demo``.
+MAX_GOALS = 100_000
 #: Exceptions that bad input causes: one line on stderr and exit status 2.
 USER_ERRORS = (CvaeDmpError, ValueError, KeyError, OSError, ImportError, MemoryError)
 
@@ -178,6 +180,12 @@ def _config(args: argparse.Namespace) -> ModelConfig:
     return replace(ModelConfig(), seed=args.seed, **changes)
 
 
+def _check_goals(goals: int) -> None:
+    """Checks ``--goals`` before the evaluation starts."""
+    if not 1 <= goals <= MAX_GOALS:
+        raise InputError(f"--goals {goals}: n_goals must be >= 1 and at most {MAX_GOALS}")
+
+
 def _load_model(path: str) -> CVAEDMP:
     if not Path(path).is_file():
         raise InputError(f"--model {path}: no such file")
@@ -248,6 +256,7 @@ def _finetune(args: argparse.Namespace) -> None:
 
 
 def _evaluate(args: argparse.Namespace) -> None:
+    _check_goals(args.goals)
     for option, path in (("--json", args.json), ("--markdown", args.markdown)):
         if path:
             writable_file(path, option)
@@ -278,6 +287,7 @@ def _plot(args: argparse.Namespace) -> None:
 
 
 def _demo(args: argparse.Namespace) -> None:
+    _check_goals(args.goals)
     out = writable_folder(args.out, "--out")
     dataset = Dataset.builtin(digits=PAPER_TASKS, seed=args.seed)
     config = _config(args)
@@ -440,7 +450,7 @@ def add_demo(commands: argparse._SubParsersAction) -> None:
         "demo", help="train on the built-in digits, evaluate, write the report and figures"
     )
     sub.add_argument("--out", default="results/demo", help="folder for report and figures")
-    sub.add_argument("--goals", type=int, default=50)
+    sub.add_argument("--goals", type=int, default=50, help="random goals per task")
     _model_arguments(sub)
     _baseline_arguments(sub)
     sub.set_defaults(run=_demo)

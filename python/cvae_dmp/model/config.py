@@ -9,7 +9,10 @@ from typing import Any
 
 from cvae_dmp.errors import ArgumentTypeError, ConfigError
 
-__all__ = ["ModelConfig"]
+__all__ = ["MAX_FINETUNE_STEPS", "ModelConfig"]
+
+#: The most Adam steps of one fine-tune.
+MAX_FINETUNE_STEPS = 10**6
 
 #: Integer fields and their ranges (upper bounds keep the network and the training finite).
 _INTEGERS = {
@@ -18,7 +21,7 @@ _INTEGERS = {
     "epochs": (1, 10**6),
     "batch_size": (1, 10**7),
     "augment_per_demo": (0, 10**6),
-    "finetune_steps": (1, 10**6),
+    "finetune_steps": (1, MAX_FINETUNE_STEPS),
     "seed": (0, 2**63 - 1),
 }
 #: Integer sequences: their lengths and the range of each entry.

@@ -27,7 +27,7 @@ from cvae_dmp.errors import (
 )
 from cvae_dmp.model import io
 from cvae_dmp.model.augment import augment
-from cvae_dmp.model.config import ModelConfig
+from cvae_dmp.model.config import MAX_FINETUNE_STEPS, ModelConfig
 from cvae_dmp.model.finetune import ViaPoints, finetune_decoder
 from cvae_dmp.model.frame import frame_matrix, to_canonical
 from cvae_dmp.model.network import CVAE
@@ -529,14 +529,17 @@ class CVAEDMP:
         CvaeDmpError
             For inputs of the wrong shape (latents of another size, positions of another
             length) or not finite, via times outside the run, a via-point farther than
-            ``config.max_via_distance`` from the untuned trajectory, or ``steps`` < 1.
+            ``config.max_via_distance`` from the untuned trajectory, or ``steps`` outside
+            ``[1, MAX_FINETUNE_STEPS]``.
         """
         self._require_fitted()
         steps = self.config.finetune_steps if steps is None else steps
         if isinstance(steps, bool) or not isinstance(steps, (int, np.integer)):
             raise ArgumentTypeError(f"steps: expected an integer >= 1, got {steps!r}")
-        if steps < 1:
-            raise OutOfRangeError(f"steps: expected an integer >= 1, got {steps!r}")
+        if not 1 <= steps <= MAX_FINETUNE_STEPS:
+            raise OutOfRangeError(
+                f"steps: expected an integer in [1, {MAX_FINETUNE_STEPS}], got {steps!r}"
+            )
         if isinstance(source, Trajectories):
             self._check_trajectories(source)
             initial = source
