@@ -1,5 +1,7 @@
 //! The one error type of the crate: every failure is a value, never a panic.
 
+use std::sync::atomic::{AtomicBool, Ordering};
+
 /// What went wrong, naming the argument or configuration field at fault.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum DmpError {
@@ -67,6 +69,30 @@ pub(crate) fn check_result<T: crate::Real>(name: &'static str, values: Vec<T>) -
         Ok(values)
     } else {
         Err(DmpError::NonFiniteResult { name })
+    }
+}
+
+/// Whether a value that the parallel kernels of one call produced is not finite: each kernel
+/// records its own chunk while the chunk is still in cache, so a large result needs no
+/// second pass over memory.
+#[derive(Default)]
+pub(crate) struct ResultCheck(AtomicBool);
+
+impl ResultCheck {
+    /// Records whether every value of `chunk` is finite.
+    pub(crate) fn record<'a, T: crate::Real>(&self, chunk: impl IntoIterator<Item = &'a T>) {
+        if !chunk.into_iter().all(|v| v.is_finite()) {
+            self.0.store(true, Ordering::Relaxed);
+        }
+    }
+
+    /// `values` if every recorded chunk was finite, else a `NonFiniteResult` naming `name`.
+    pub(crate) fn result<V>(&self, name: &'static str, values: V) -> Result<V> {
+        if self.0.load(Ordering::Relaxed) {
+            Err(DmpError::NonFiniteResult { name })
+        } else {
+            Ok(values)
+        }
     }
 }
 

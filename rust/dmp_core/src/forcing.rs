@@ -8,7 +8,7 @@ use nalgebra::{DMatrix, DMatrixView, DMatrixViewMut};
 
 use crate::basis::ForcingBasis;
 use crate::config::DmpConfig;
-use crate::error::{check_array, check_result, DmpError, Result};
+use crate::error::{check_array, check_result, DmpError, Result, ResultCheck};
 use crate::frame;
 use crate::parallel::for_each_trajectory;
 use crate::rollout::{batch_size, inverse_dynamics};
@@ -91,6 +91,7 @@ pub fn forcing<T: Real>(
     let scaling = config.scaling;
     let mut force = vec![T::zero(); batch * l * d];
     let mut canonical = vec![T::zero(); batch * l * d];
+    let finite = ResultCheck::default();
     for_each_trajectory(
         &mut force,
         CHUNK * l * d,
@@ -108,9 +109,10 @@ pub fn forcing<T: Real>(
             map_samples(config, endpoints, first, u, f, false, |v, u, out| {
                 frame::apply(scaling, v, u, out)
             });
+            finite.record(f.iter());
         },
     );
-    check_result("force", force)
+    finite.result("force", force)
 }
 
 /// Gradients of a loss through [`forcing`]: weights `(B, d, N)`, y0 and goal `(B, d)`.
@@ -141,6 +143,7 @@ pub fn forcing_vjp<T: Real>(
     // Per trajectory: [canonical force u (L, d) | S^T grad (L, d) | d v (d,)].
     let per = 2 * l * d + d;
     let mut scratch = vec![T::zero(); batch * per];
+    let finite = ResultCheck::default();
     for_each_trajectory(
         &mut grad_weights,
         CHUNK * d * n,
@@ -169,6 +172,7 @@ pub fn forcing_vjp<T: Real>(
             );
             let gu = DMatrixView::from_slice(gu, l, count * d);
             DMatrixViewMut::from_slice(gw, n, count * d).gemm_tr(T::one(), design, &gu, T::zero());
+            finite.record(gw.iter());
             let mut sample = vec![T::zero(); d];
             for c in 0..count {
                 let g_v = &mut gv[c * d..(c + 1) * d];
@@ -191,7 +195,7 @@ pub fn forcing_vjp<T: Real>(
         .collect();
     let y0 = goal.iter().map(|g| -*g).collect();
     Ok(ForcingGradients {
-        weights: check_result("grad weights", grad_weights)?,
+        weights: finite.result("grad weights", grad_weights)?,
         y0: check_result("grad y0", y0)?,
         goal: check_result("grad goal", goal)?,
     })
@@ -246,6 +250,7 @@ pub fn fit_weights<T: Real>(
     let scaling = config.scaling;
     let mut weights = vec![T::zero(); batch * d * n];
     let mut canonical = vec![T::zero(); batch * l * d];
+    let finite = ResultCheck::default();
     for_each_trajectory(
         &mut weights,
         CHUNK * d * n,
@@ -262,7 +267,8 @@ pub fn fit_weights<T: Real>(
             let mut w = DMatrixViewMut::from_slice(w, n, count * d);
             w.gemm_tr(T::one(), design, &u, T::zero());
             cholesky.solve_mut(&mut w);
+            finite.record(w.iter());
         },
     );
-    check_result("weights", weights)
+    finite.result("weights", weights)
 }

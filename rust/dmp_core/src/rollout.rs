@@ -5,7 +5,7 @@
 //! of the main array and every other array is checked against it.
 
 use crate::config::DmpConfig;
-use crate::error::{check_array, check_finite, check_result, DmpError, Result};
+use crate::error::{check_array, check_finite, check_result, DmpError, Result, ResultCheck};
 use crate::parallel::for_each_trajectory;
 use crate::{real, Real};
 
@@ -272,6 +272,7 @@ pub fn inverse_dynamics<T: Real>(
     let mut force = vec![T::zero(); batch * len];
     // A per-trajectory (d,) buffer holding the scaled velocity of the current sample.
     let mut z_now = vec![T::zero(); batch * d];
+    let finite = ResultCheck::default();
     for_each_trajectory(&mut force, len, &mut z_now, d, |b, f, z| {
         let y = &y[b * len..(b + 1) * len];
         let last = &y[len - d..];
@@ -287,8 +288,9 @@ pub fn inverse_dynamics<T: Real>(
         }
         let (end, before) = (len - d, len - 2 * d);
         f.copy_within(before..end, end);
+        finite.record(f.iter());
     });
-    check_result("force", force)
+    finite.result("force", force)
 }
 
 /// States of a batch being executed step by step.
@@ -497,6 +499,7 @@ pub fn rollout_adjoint<T: Real>(
     // Per trajectory: [lambda_y -> d y0 | lambda_z -> d z0 | d goal | d scale], 4 x (d,).
     let mut packed = vec![T::zero(); batch * 4 * d];
     let ones = vec![T::one(); GROUP * d];
+    let finite = ResultCheck::default();
     for_each_trajectory(
         &mut grad_force,
         GROUP * len,
@@ -516,6 +519,7 @@ pub fn rollout_adjoint<T: Real>(
                 packed: out,
             };
             in_lane_blocks(count * d, &mut kernel);
+            finite.record(kernel.grad_force.iter());
         },
     );
     let column = |c: usize| -> Vec<T> {
@@ -529,6 +533,6 @@ pub fn rollout_adjoint<T: Real>(
         z0: check_result("grad z0", column(1))?,
         goal: check_result("grad goal", column(2))?,
         scale: check_result("grad scale", column(3))?,
-        force: check_result("grad force", grad_force)?,
+        force: finite.result("grad force", grad_force)?,
     })
 }

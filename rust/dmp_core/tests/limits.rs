@@ -3,7 +3,10 @@
 
 use dmp_core::basis::ForcingBasis;
 use dmp_core::forcing::fit_weights;
-use dmp_core::rollout::{rollout, step, RolloutInput, StepInput, MAX_STEP_INDEX};
+use dmp_core::rollout::{
+    inverse_dynamics, rollout, rollout_adjoint, step, OutputGradients, RolloutInput, StepInput,
+    MAX_STEP_INDEX,
+};
 use dmp_core::via::{via_point_distance, ViaInput};
 use dmp_core::{DmpConfig, DmpError};
 
@@ -104,4 +107,23 @@ fn step_counts_and_indices_are_bounded() {
     ));
     let last = step(&c, &at(&near_end), 3).unwrap();
     assert_eq!(last.k, vec![MAX_STEP_INDEX]);
+}
+
+#[test]
+fn inverse_dynamics_and_adjoints_that_overflow_are_errors() {
+    let c = DmpConfig::default();
+    let huge: Vec<f64> = (0..c.n_steps * 2)
+        .map(|i| if i % 4 == 0 { 1e307 } else { -1e307 })
+        .collect();
+    assert!(matches!(
+        inverse_dynamics(&c, &huge, None, None),
+        Err(DmpError::NonFiniteResult { name: "force" })
+    ));
+    let force = vec![1.0; c.n_steps * 2];
+    let scale = [1e300, 1e300];
+    let grad = OutputGradients { y: &huge, z: None };
+    assert!(matches!(
+        rollout_adjoint(&c, &force, Some(&scale), &grad),
+        Err(DmpError::NonFiniteResult { .. })
+    ));
 }
