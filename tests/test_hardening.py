@@ -62,7 +62,7 @@ def test_each_core_error_variant_has_its_own_class() -> None:
         rollout(np.full((cfg.n_steps, 2), np.nan), [0.0, 0.0], [1.0, 1.0], cfg)
     closed = y.copy()
     closed[:, -1] = closed[:, 0]
-    with pytest.raises(SingularError, match="singular"):
+    with pytest.raises(SingularError, match=r"^y: .*singular"):
         fit_weights(closed, cfg)
 
 

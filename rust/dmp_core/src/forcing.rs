@@ -234,7 +234,10 @@ pub fn fit_weights<T: Real>(
     let mut v = vec![T::zero(); d];
     for b in 0..batch {
         endpoints.displacement(b, &mut v);
-        frame::check_invertible(config.scaling, &v, b)?;
+        frame::check_invertible(config.scaling, &v, b).map_err(|err| match err {
+            DmpError::Singular(message) => DmpError::Singular(format!("y: {message}")),
+            other => other,
+        })?;
     }
     let design = basis.design();
     let mut normal: DMatrix<T> = basis.normal().clone();
