@@ -6,6 +6,10 @@ from __future__ import annotations
 import os
 import socket
 import stat
+import subprocess
+import sys
+import textwrap
+import time
 
 import numpy as np
 import pytest
@@ -30,6 +34,7 @@ from cvae_dmp import (
     step,
     via_point_distance,
 )
+from cvae_dmp._files import write_atomically
 from cvae_dmp.model import ModelConfig, Trajectories
 from cvae_dmp.model.io import load_model, save_model
 from helpers import smooth
@@ -287,6 +292,36 @@ def test_failed_saves_leave_no_temporary_file(model, tmp_path, monkeypatch) -> N
         model.save(tmp_path / "m.pt")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["m.pt"]
     assert (tmp_path / "m.pt").read_bytes() == before
+
+
+def test_the_temporary_file_of_a_killed_save_is_removed_by_the_next(tmp_path) -> None:
+    target = tmp_path / "out.bin"
+    writer = textwrap.dedent(
+        f"""
+        import time
+        from cvae_dmp._files import write_atomically
+
+        def stall(stream):
+            stream.write(b"partial")
+            stream.flush()
+            time.sleep(600)
+
+        write_atomically({str(target)!r}, stall)
+        """
+    )
+    child = subprocess.Popen([sys.executable, "-c", writer])
+    try:
+        for _ in range(600):  # until the temporary file shows (at most a minute)
+            if list(tmp_path.glob(".out.bin.*.tmp")) or child.poll() is not None:
+                break
+            time.sleep(0.1)
+    finally:
+        child.kill()  # SIGKILL: no cleanup runs in the child
+        child.wait()
+    assert len(list(tmp_path.glob(".out.bin.*.tmp"))) == 1
+    write_atomically(target, lambda stream: stream.write(b"whole"))
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["out.bin"]
+    assert target.read_bytes() == b"whole"
 
 
 def test_a_missing_folder_is_named_by_the_users_path(model, tmp_path) -> None:
