@@ -371,6 +371,7 @@ def _npz(path, **arrays):
         ),
         ({"trajectories": np.zeros((1, 5, 2)), "labels": np.array([b"a"])}, "labels"),
         ({"trajectories": np.zeros((1, 5, 2), dtype=complex), "labels": [0]}, "complex"),
+        ({"trajectories": np.array(1.0), "labels": [0]}, "trajectories"),
     ],
 )
 def test_npz_contents_are_validated(tmp_path, arrays, match) -> None:
@@ -386,11 +387,21 @@ def test_unreadable_npz_files_are_data_errors(tmp_path, content) -> None:
         Dataset.from_npz(path)
 
 
-def test_short_smnist_files_are_data_errors(tmp_path) -> None:
-    points = np.zeros((10, 4), dtype=np.int16)
-    path = _npz(tmp_path / "s.npz", points=points, offsets=np.array([0, 5, 30]), labels=[1, 2])
+def _smnist(tmp_path, offsets: list[int]) -> str:
+    points = np.arange(40, dtype=np.int16).reshape(10, 4)
+    offsets = np.array(offsets, dtype=np.uint64)  # unsigned: a decrease must not wrap
+    return _npz(tmp_path / "s.npz", points=points, offsets=offsets, labels=[1, 2])
+
+
+@pytest.mark.parametrize("offsets", [[0, 5, 30], [0, 5, 3], [0, 5, 6]], ids=str)
+def test_short_smnist_files_are_data_errors(tmp_path, offsets) -> None:
     with pytest.raises(DataError, match="offsets"):
-        Dataset.from_smnist(path)
+        Dataset.from_smnist(_smnist(tmp_path, offsets))
+
+
+def test_consistent_smnist_offsets_are_read(tmp_path) -> None:
+    data = Dataset.from_smnist(_smnist(tmp_path, [3, 5, 9]), n_steps=20)
+    assert data.trajectories.shape == (2, 20, 2) and data.task_names == ("1", "2")
 
 
 def test_empty_mat_files_are_data_errors(tmp_path) -> None:

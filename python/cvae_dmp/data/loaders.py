@@ -155,7 +155,7 @@ def load_smnist(
             f"{path}: offsets must have shape (N + 1,) for labels of shape (N,), got "
             f"{offsets.shape} and {file_labels.shape}"
         )
-    if offsets[0] < 0 or offsets[-1] > len(points) or (np.diff(offsets) < 2).any():
+    if offsets[0] < 0 or offsets[-1] > len(points) or (offsets[1:] < offsets[:-1] + 2).any():
         raise DataError(
             f"{path}: offsets must increase from >= 0 to <= {len(points)} (the points) with "
             f"at least 2 points per sequence"
@@ -348,6 +348,8 @@ def load_npz(path: PathLike, normalize: NormalizeMode | None = None) -> Labelled
     """
     data = _read_npz(path, ("trajectories", "labels"), optional=("task_names",))
     trajectories = real_array(data["trajectories"], f"{path}: trajectories")
+    if trajectories.ndim != 3:
+        raise DataError(f"{path}: trajectories must have shape (B, L, d), got {trajectories.shape}")
     stored = data["labels"]
     given_names = None
     if "task_names" in data:
