@@ -1,17 +1,19 @@
-"""Fuzzing the public functions, the configuration and the loaders (hypothesis): every call
-ends in a CvaeDmpError or a finite, correct result; nothing else (no other exception, no
-NaN, no abort)."""
+"""Fuzzing the public functions, the configuration, the loaders and ``generate``
+(hypothesis): every call ends in a CvaeDmpError or a finite, correct result; nothing else
+(no other exception, no NaN, no abort)."""
 
 from __future__ import annotations
 
 import csv
+import functools
 import io
 
 import numpy as np
 import pytest
 import torch
 from api_cases import ARGS, B, D, L, M, N, call, outputs
-from cvae_dmp import CvaeDmpError, DataError, Dataset, DMPConfig, rollout
+from cvae_dmp import CVAEDMP, CvaeDmpError, DataError, Dataset, DMPConfig, rollout
+from cvae_dmp.model import ModelConfig
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
@@ -221,3 +223,51 @@ def test_npz_loader_on_garbage(tmp_path, content) -> None:
     path.write_bytes(content)
     with pytest.raises(DataError, match=r"g\.npz"):
         Dataset.from_npz(path)
+
+
+@functools.cache
+def _tiny_model() -> CVAEDMP:
+    data = Dataset.builtin(digits=("1", "2"), n_per_task=2)
+    config = ModelConfig(epochs=1, batch_size=64, augment_per_demo=1)
+    return CVAEDMP(config).fit(data, progress=False)
+
+
+@st.composite
+def generate_arguments(draw) -> dict:
+    """Arguments of ``generate``: a valid call with at most one argument replaced."""
+    point = st.lists(st.floats(-2.0, 2.0), min_size=2, max_size=2)
+    n = draw(st.integers(1, 3))
+    arguments = {
+        "task": draw(st.sampled_from(["1", "2"])),
+        "start": draw(point),
+        "goal": draw(st.lists(point, min_size=n, max_size=n)),
+        "n": draw(st.sampled_from([None, n])),
+    }
+    unusual = {
+        "task": st.sampled_from(["9", b"1", 1, None]),
+        "start": st.one_of(
+            st.lists(VALUES, min_size=1, max_size=3),
+            st.sampled_from([[1 + 1j, 0.0], "ab", None, [[0.0, 1.0], [1.0]]]),
+        ),
+        "goal": st.sampled_from([[np.nan, 0.0], [[0.0, 1.0]] * 7, np.zeros((1, 1, 2))]),
+        "n": st.sampled_from([0, -1, 2.5, True, 10**12, "3"]),
+    }
+    if draw(st.booleans()):
+        name = draw(st.sampled_from(sorted(unusual)))
+        arguments[name] = draw(unusual[name])
+    return arguments
+
+
+@SETTINGS
+@given(arguments=generate_arguments())
+def test_generate(arguments) -> None:
+    try:
+        result = _tiny_model().generate(**arguments)
+    except CvaeDmpError as err:
+        event(type(err).__name__)
+        assert str(err)
+        return
+    event("trajectories")
+    assert np.isfinite(result.positions).all()
+    np.testing.assert_allclose(result.positions[:, 0], result.start, atol=1e-12)
+    np.testing.assert_allclose(result.positions[:, -1], result.goal, atol=1e-9)
