@@ -15,14 +15,38 @@ from cvae_dmp.dynamics import (
     step,
     via_point_distance,
 )
+from cvae_dmp.errors import (
+    ArgumentTypeError,
+    ConfigError,
+    CvaeDmpError,
+    DataError,
+    ModelFileError,
+    NonFiniteError,
+    NonFiniteResultError,
+    OutOfRangeError,
+    ShapeError,
+    SingularError,
+    UnknownTaskError,
+)
 from cvae_dmp.model import CVAEDMP
 
 __version__ = "0.1.0"
 
 __all__ = [
     "CVAEDMP",
+    "ArgumentTypeError",
+    "ConfigError",
+    "CvaeDmpError",
     "DMPConfig",
+    "DataError",
     "Dataset",
+    "ModelFileError",
+    "NonFiniteError",
+    "NonFiniteResultError",
+    "OutOfRangeError",
+    "ShapeError",
+    "SingularError",
+    "UnknownTaskError",
     "__version__",
     "fit_weights",
     "forcing",

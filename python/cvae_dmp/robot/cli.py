@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 import warnings
 from pathlib import Path
@@ -66,8 +65,6 @@ def run(args: argparse.Namespace) -> dict:
     from cvae_dmp.robot.runner import ALL_METHODS, family_of, run_methods, train_skills
 
     methods = list(ALL_METHODS) if "all" in args.method else list(dict.fromkeys(args.method))
-    if args.json:
-        _check_writable(Path(args.json))
     if args.model:
         model = CVAEDMP.load(args.model)
     elif methods != ["scripted"]:
@@ -84,13 +81,6 @@ def run(args: argparse.Namespace) -> dict:
         summary = {key: metrics[key] for key in ("success_rate", "mean_steps", "final_error")}
         print(json.dumps({"env": args.env, "method": method, **summary, "episodes": args.episodes}))
     return result
-
-
-def _check_writable(path: Path) -> None:
-    """Make ``path``'s folder and check that a file can be written there, before the work."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    if path.is_dir() or not os.access(path.parent, os.W_OK):
-        raise ValueError(f"--json {path}: cannot write there")
 
 
 def add_demos_parser(subparsers: argparse._SubParsersAction) -> None:

@@ -8,7 +8,7 @@ use nalgebra::{DMatrix, DMatrixView, DMatrixViewMut};
 
 use crate::basis::ForcingBasis;
 use crate::config::DmpConfig;
-use crate::error::{check_array, DmpError, Result};
+use crate::error::{check_array, check_result, DmpError, Result, ResultCheck};
 use crate::frame::{self, Frame};
 use crate::parallel::for_each_trajectory;
 use crate::rollout::{batch_size, inverse_dynamics};
@@ -103,6 +103,7 @@ pub fn forcing<T: Real>(
     let design = basis.design();
     let mut force = vec![T::zero(); batch * l * d];
     let mut canonical = vec![T::zero(); batch * l * d];
+    let finite = ResultCheck::default();
     for_each_trajectory(
         &mut force,
         CHUNK * l * d,
@@ -120,9 +121,10 @@ pub fn forcing<T: Real>(
             map_samples(config, endpoints, first, u, f, false, |v, u, out| {
                 frame.apply(v, u, out)
             });
+            finite.record(f.iter());
         },
     );
-    Ok(force)
+    finite.result("force", force)
 }
 
 /// Gradients of a loss through [`forcing`]: weights `(B, d, N)`, y0 and goal `(B, d)`.
@@ -154,6 +156,7 @@ pub fn forcing_vjp<T: Real>(
     // Per trajectory: [canonical force u (L, d) | S^T grad (L, d) | d v (d,)].
     let per = 2 * l * d + d;
     let mut scratch = vec![T::zero(); batch * per];
+    let finite = ResultCheck::default();
     for_each_trajectory(
         &mut grad_weights,
         CHUNK * d * n,
@@ -182,6 +185,7 @@ pub fn forcing_vjp<T: Real>(
             );
             let gu = DMatrixView::from_slice(gu, l, count * d);
             DMatrixViewMut::from_slice(gw, n, count * d).gemm_tr(T::one(), design, &gu, T::zero());
+            finite.record(gw.iter());
             let (mut sample, mut v) = (vec![T::zero(); d], vec![T::zero(); d]);
             for c in 0..count {
                 endpoints.displacement(first + c, &mut v);
@@ -205,9 +209,9 @@ pub fn forcing_vjp<T: Real>(
         .collect();
     let y0 = goal.iter().map(|g| -*g).collect();
     Ok(ForcingGradients {
-        weights: grad_weights,
-        y0,
-        goal,
+        weights: finite.result("grad weights", grad_weights)?,
+        y0: check_result("grad y0", y0)?,
+        goal: check_result("grad goal", goal)?,
     })
 }
 
@@ -246,7 +250,10 @@ pub fn fit_weights<T: Real>(
     for b in 0..batch {
         endpoints.displacement(b, &mut v);
         frame::check_displacement(&v, b)?;
-        frame.check_invertible(&v, b)?;
+        frame.check_invertible(&v, b).map_err(|err| match err {
+            DmpError::Singular(message) => DmpError::Singular(format!("y: {message}")),
+            other => other,
+        })?;
     }
     let design = basis.design();
     let mut normal: DMatrix<T> = basis.normal().clone();
@@ -261,6 +268,7 @@ pub fn fit_weights<T: Real>(
     })?;
     let mut weights = vec![T::zero(); batch * d * n];
     let mut canonical = vec![T::zero(); batch * l * d];
+    let finite = ResultCheck::default();
     for_each_trajectory(
         &mut weights,
         CHUNK * d * n,
@@ -277,7 +285,8 @@ pub fn fit_weights<T: Real>(
             let mut w = DMatrixViewMut::from_slice(w, n, count * d);
             w.gemm_tr(T::one(), design, &u, T::zero());
             cholesky.solve_mut(&mut w);
+            finite.record(w.iter());
         },
     );
-    Ok(weights)
+    finite.result("weights", weights)
 }
