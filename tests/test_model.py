@@ -74,14 +74,15 @@ def test_gradient_flows_through_the_rust_adjoint(model: CVAEDMP) -> None:
     tasks = torch.tensor([0, 1])
     start = torch.tensor(np.array([START, START]))
     goal = torch.tensor(np.array([GOAL, GOAL + 0.1]))
-    frame = model.frame(start, goal)
+    to_trajectory = model.trajectory_map
+    frame = to_trajectory.frame(start, goal)
     with torch.no_grad():
-        force = model._decode(torch.zeros(2, SMALL.latent_dim), tasks)
+        force = model.force_decoder(torch.zeros(2, SMALL.latent_dim), tasks)
     force.requires_grad_(True)
     target = torch.tensor([[0.3, 0.4]], dtype=torch.float64)
 
     def loss(f: torch.Tensor) -> torch.Tensor:
-        y = model.trajectory(f, tasks, start, frame)
+        y = to_trajectory(f, tasks, start, frame)
         return (y[:, 40:60] - target).square().sum()
 
     loss(force).backward()
@@ -98,15 +99,17 @@ def test_gradient_flows_through_the_rust_adjoint(model: CVAEDMP) -> None:
 
 
 def test_finetune_trainable_layer_gets_gradients(model: CVAEDMP) -> None:
-    decoder = model.network.decoder
-    weight = decoder.layers[-1].weight.detach().clone().requires_grad_(True)
+    decoder, to_trajectory = model.force_decoder, model.trajectory_map
     tasks = torch.tensor([1])
     start, goal = torch.tensor(START[None]), torch.tensor(GOAL[None])
+    h = decoder.features(torch.zeros(1, SMALL.latent_dim), tasks, 2)
+    layers = decoder.layer_copies(1, 2)
     with torch.no_grad():
-        h = decoder.features(torch.zeros(1, SMALL.latent_dim), model.network.condition(tasks), 2)
-    out = (h @ weight.T + decoder.layers[-1].bias).reshape(1, *decoder.shape)
-    y = model.trajectory(model.denormalise(out), tasks, start, model.frame(start, goal))
+        plain = model.force_decoder(torch.zeros(1, SMALL.latent_dim), tasks)
+    torch.testing.assert_close(decoder.head(h, layers), plain, rtol=1e-6, atol=1e-6)
+    y = to_trajectory(decoder.head(h, layers), tasks, start, to_trajectory.frame(start, goal))
     torch.nn.functional.mse_loss(y[:, 50], torch.tensor([[0.2, 0.5]])).backward()
+    weight = layers[0][0]
     assert torch.isfinite(weight.grad).all() and weight.grad.abs().max() > 0
 
 
@@ -127,16 +130,32 @@ def test_finetune_reaches_via_point(model: CVAEDMP) -> None:
 def test_finetune_steps_override(model: CVAEDMP) -> None:
     untuned = model.generate("2", START, GOAL)
     via = untuned.positions[:, 50][:, None] + np.array([-0.3, 0.1])
-    short = model.finetune(untuned, via_points=via, steps=3).via_distance
-    longer = model.finetune(untuned, via_points=via, steps=4 * SMALL.finetune_steps).via_distance
-    default = model.finetune(untuned, via_points=via).via_distance
-    # Three steps barely move the trajectory; the default and four times as many both
-    # converge. Which of the two converged ones ends closer is left to rounding.
-    assert short.max() > 0.1
-    assert max(default.max(), longer.max()) < 0.2 * short.max()
+    # The default and four times as many steps both converge; which of the two ends
+    # closer is left to rounding.
+    for steps in (None, 4 * SMALL.finetune_steps):
+        result = model.finetune(untuned, via_points=via, steps=steps)
+        assert result.converged.all()
+        assert result.via_distance.max() <= model.config.finetune_tolerance
     for bad in (0, -1, 2.5, True):
         with pytest.raises(ValueError, match="steps"):
             model.finetune(untuned, via_points=via, steps=bad)
+
+
+def test_finetune_says_which_trajectories_miss(model: CVAEDMP) -> None:
+    untuned = model.generate("1", START, GOAL, n=3)
+    mid = untuned.positions[:, 50]
+    # The third trajectory must be at two places 0.2 apart at the same time: no fine-tune
+    # can meet both within the tolerance; the first two have reachable via-points.
+    shift = np.array([-0.1, 0.0])
+    points = np.stack((mid + shift, mid + shift), 1)
+    points[2, 1] -= 2 * shift
+    result = model.finetune(untuned, via_points=points, via_times=[0.5, 0.5])
+    tolerance = model.config.finetune_tolerance
+    np.testing.assert_array_equal(result.converged, [True, True, False])
+    assert result.via_distance[:2].max() <= tolerance
+    assert result.via_distance[2].max() >= 0.09
+    assert result.restarts[2] == model.config.finetune_restarts
+    assert np.isfinite(result.trajectories.positions).all()
 
 
 def test_finetune_several_via_points_with_times(model: CVAEDMP) -> None:

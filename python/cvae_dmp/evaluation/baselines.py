@@ -25,12 +25,14 @@ from cvae_dmp.data import Dataset, UnknownTaskError
 from cvae_dmp.dynamics import DMPConfig, fit_weights, forcing, rollout
 from cvae_dmp.model import CVAEDMP, ModelConfig, Trajectories
 from cvae_dmp.model.finetune import ViaPoints, finetune_loss, minimise
+from cvae_dmp.model.parts import Frame, TrajectoryMap
 
 __all__ = [
     "BASELINES",
     "Baseline",
     "PointsCVAE",
     "PointsCVAEBaseline",
+    "PointsToTrajectory",
     "ProMPBaseline",
     "SingleDemoDMP",
     "make_baselines",
@@ -109,18 +111,27 @@ class PointsCVAE(CVAEDMP):
         """The canonical positions themselves, shape (B, L, d)."""
         return canonical
 
-    def trajectory(
-        self,
-        force: torch.Tensor,
-        tasks: torch.Tensor,
-        start: torch.Tensor,
-        frame: tuple[torch.Tensor, torch.Tensor],
-    ) -> torch.Tensor:
-        """World trajectories ``y0 + S p`` of canonical points ``p`` ``(n, L, d)``.
+    @property
+    def trajectory_map(self) -> TrajectoryMap:
+        """Canonical points to world trajectories, ``y0 + S p``."""
+        self._require_fitted()
+        return PointsToTrajectory(self.dmp)
 
-        ``tasks`` is unused (no per-task scale); the signature is CVAEDMP's.
-        """
-        return start[:, None] + torch.einsum("nij,nlj->nli", frame[1], force)
+
+class PointsToTrajectory(TrajectoryMap):
+    """World trajectories ``y0 + S p`` of canonical points ``p`` (no dynamical system).
+
+    Parameters
+    ----------
+    dmp : DMPConfig
+        Its ``scaling`` sets the frame ``S``.
+    """
+
+    def __call__(
+        self, out: torch.Tensor, tasks: torch.Tensor, start: torch.Tensor, frame: Frame
+    ) -> torch.Tensor:
+        """``y0 + S p`` for the points ``out`` ``(n, L, d)``; ``tasks`` is unused."""
+        return start[:, None] + torch.einsum("nij,nlj->nli", frame[1], out)
 
 
 class PointsCVAEBaseline(Baseline):

@@ -52,6 +52,14 @@ class ModelConfig:
         Adam steps of a fine-tune.
     finetune_lr : float
         Adam learning rate of a fine-tune (cosine decay to 1%).
+    finetune_tolerance : float
+        A fine-tuned trajectory converged when every via-point and its end lie within this
+        distance (normalised units); the others are recovered.
+    finetune_restarts : int
+        Recovery rounds for the trajectories that did not converge (0: none).
+    finetune_smoothing : float
+        Temperature of the smoothed via term in the first recovery round (round ``r``
+        uses ``r`` times it); see :func:`cvae_dmp.model.finetune.finetune_decoder`.
     max_via_distance : float
         A via-point farther than this from the untuned trajectory (normalised units) is out
         of reach.
@@ -77,6 +85,9 @@ class ModelConfig:
     finetune_frozen: int = 2
     finetune_steps: int = 200
     finetune_lr: float = 1e-2
+    finetune_tolerance: float = 1e-3
+    finetune_restarts: int = 2
+    finetune_smoothing: float = 0.02
     max_via_distance: float = 0.5
     seed: int = 0
 
@@ -97,6 +108,12 @@ class ModelConfig:
                 f"ModelConfig.finetune_frozen must be in [0, {len(self.decoder_hidden)}] (the "
                 f"last decoder layer is always tuned), got {self.finetune_frozen}"
             )
+        if self.finetune_restarts < 0 or not self.finetune_tolerance > 0:
+            raise ValueError(
+                "ModelConfig.finetune_restarts must be >= 0 and finetune_tolerance > 0"
+            )
+        if not self.finetune_smoothing > 0:
+            raise ValueError("ModelConfig.finetune_smoothing must be > 0")
         if self.augment_per_demo < 0 or self.augment_k < 0:
             raise ValueError("ModelConfig.augment_per_demo and augment_k must be >= 0")
 

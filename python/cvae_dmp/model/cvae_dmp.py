@@ -17,8 +17,9 @@ from cvae_dmp.model import io
 from cvae_dmp.model.augment import augment
 from cvae_dmp.model.config import ModelConfig
 from cvae_dmp.model.finetune import ViaPoints, finetune_decoder
-from cvae_dmp.model.frame import frame_matrix, to_canonical
+from cvae_dmp.model.frame import to_canonical
 from cvae_dmp.model.network import CVAE
+from cvae_dmp.model.parts import ForceDecoder, ForceToTrajectory, TrajectoryMap
 
 __all__ = ["CVAEDMP", "FinetuneResult", "Trajectories"]
 
@@ -64,12 +65,19 @@ class FinetuneResult:
     via_distance : ndarray, shape (n, M)
         Distance of each via-point to its fine-tuned trajectory (to the sample at the
         given time when times were given).
+    converged : ndarray of bool, shape (n,)
+        Whether every via-point and the end of the trajectory lie within
+        ``config.finetune_tolerance``; False also for a via-point out of reach.
+    restarts : ndarray of int64, shape (n,)
+        Recovery rounds the trajectory went through (0: its first run converged).
     """
 
     trajectories: Trajectories
     initial: np.ndarray
     loss: np.ndarray
     via_distance: np.ndarray
+    converged: np.ndarray
+    restarts: np.ndarray
 
 
 class CVAEDMP:
@@ -99,7 +107,6 @@ class CVAEDMP:
         self.force_std: torch.Tensor | None = None
         self.task_scale: torch.Tensor | None = None
         self._generator = torch.Generator().manual_seed(self.config.seed)
-        self._response: torch.Tensor | None = None
 
     # ------------------------------------------------------------------ training
 
@@ -232,8 +239,8 @@ class CVAEDMP:
         n_tasks, dims = len(self.task_names), self.dmp.n_dims
         tasks = torch.arange(n_tasks)
         with torch.no_grad():
-            u = self._decode(torch.zeros(n_tasks, self.config.latent_dim), tasks)
-        goal, _ = self.frame(torch.zeros(n_tasks, dims), torch.ones(n_tasks, dims))
+            u = self.force_decoder(torch.zeros(n_tasks, self.config.latent_dim), tasks)
+        goal, _ = self.trajectory_map.frame(torch.zeros(n_tasks, dims), torch.ones(n_tasks, dims))
         zero, one = torch.zeros(n_tasks, dims), torch.ones(n_tasks, dims)
         base = rollout(u, zero.double(), goal, self.dmp, scale=zero.double())[:, -1]
         gain = rollout(u, zero.double(), goal, self.dmp, scale=one.double())[:, -1] - base
@@ -252,91 +259,17 @@ class CVAEDMP:
             raise UnknownTaskError(f"unknown task {task!r}; known tasks: {list(self.task_names)}")
         return self.task_names.index(task)
 
-    def frame(self, start: torch.Tensor, goal: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        """The canonical goals ``S^{-1} (g - y0)`` ``(n, d)`` and frames ``S`` ``(n, d, d)``.
+    @property
+    def force_decoder(self) -> ForceDecoder:
+        """The trained decoder with its de-normalisation: latents and tasks to forces."""
+        self._require_fitted()
+        return ForceDecoder(self.network, self.force_mean, self.force_std)
 
-        Parameters
-        ----------
-        start, goal : torch.Tensor, shape (n, d), float64
-
-        Raises
-        ------
-        ValueError
-            If a frame is singular (the goal equals the start).
-        """
-        start, goal = start.double(), goal.double()
-        return to_canonical(goal[:, None], start, goal, self.dmp)[:, 0], frame_matrix(
-            start, goal, self.dmp
-        )
-
-    def _decode(self, z: torch.Tensor, tasks: torch.Tensor) -> torch.Tensor:
-        """Canonical forces ``(n, L, d)`` float64 of latents ``(n, latent_dim)``."""
-        out = self.network.decoder(z, self.network.condition(tasks))
-        return self.denormalise(out)
-
-    def denormalise(self, out: torch.Tensor) -> torch.Tensor:
-        """Canonical force from the decoder's normalised output.
-
-        Parameters
-        ----------
-        out : torch.Tensor, shape (n, L, d)
-
-        Returns
-        -------
-        torch.Tensor, shape (n, L, d), float64
-        """
-        return (out * self.force_std + self.force_mean).double()
-
-    def trajectory(
-        self,
-        force: torch.Tensor,
-        tasks: torch.Tensor,
-        start: torch.Tensor,
-        frame: tuple[torch.Tensor, torch.Tensor],
-    ) -> torch.Tensor:
-        """World trajectories of canonical forces (differentiable in ``force``).
-
-        Parameters
-        ----------
-        force : torch.Tensor, shape (n, L, d), float64
-            Canonical forces.
-        tasks : torch.Tensor of int64, shape (n,)
-            Tasks (for their scale ``s``).
-        start : torch.Tensor, shape (n, d), float64
-        frame : (torch.Tensor, torch.Tensor)
-            :meth:`frame` of the starts and goals.
-
-        Returns
-        -------
-        torch.Tensor, shape (n, L, d), float64
-        """
-        canonical_goal, matrix = frame
-        y = rollout(
-            force,
-            torch.zeros_like(canonical_goal),
-            canonical_goal,
-            self.dmp,
-            scale=self.task_scale[tasks],
-        )
-        if self.config.end_correction:
-            y = y + self._end_response()[:, None] * (canonical_goal - y[:, -1])[:, None]
-        return start[:, None] + torch.einsum("nij,nlj->nli", matrix, y)
-
-    def _end_response(self) -> torch.Tensor:
-        """Rollout ``(L,)`` of the minimum-norm force that moves the end by 1 (from 0 to 0).
-
-        The force is ``G / |G|^2`` with ``G = d y[L-1] / d f``, from the Rust adjoint.
-        """
-        if self._response is None:
-            force = torch.zeros(1, self.dmp.n_steps, self.dmp.n_dims, dtype=torch.float64)
-            force.requires_grad_(True)
-            zero = torch.zeros(1, self.dmp.n_dims, dtype=torch.float64)
-            with torch.enable_grad():
-                rollout(force, zero, zero, self.dmp)[0, -1, 0].backward()
-            gain = force.grad[0, :, :1].expand(-1, self.dmp.n_dims)
-            unit = (gain / gain.square().sum(0)).unsqueeze(0).contiguous()
-            self._response = rollout(unit, zero, zero, self.dmp)[0, :, 0]
-        return self._response
+    @property
+    def trajectory_map(self) -> TrajectoryMap:
+        """Canonical forces to world trajectories (rollout, task scale, end correction, frame)."""
+        self._require_fitted()
+        return ForceToTrajectory(self.dmp, self.task_scale, self.config.end_correction)
 
     def _points(self, name: str, value: object, n: int) -> torch.Tensor:
         """``value`` as finite float64 points, shape (n, d)."""
@@ -407,13 +340,14 @@ class CVAEDMP:
         y0, g = self._points("start", start, size), self._points("goal", goal, size)
         z = self.latents(size, sample)
         tasks = torch.full((size,), index)
-        frame = self.frame(y0, g)
+        decoder, to_trajectory = self.force_decoder, self.trajectory_map
+        frame = to_trajectory.frame(y0, g)
         positions = torch.empty(size, self.dmp.n_steps, self.dmp.n_dims, dtype=torch.float64)
         with torch.no_grad():
             for part in torch.arange(size).split(_CHUNK):
-                force = self._decode(z[part], tasks[part])
+                force = decoder(z[part], tasks[part])
                 part_frame = (frame[0][part], frame[1][part])
-                positions[part] = self.trajectory(force, tasks[part], y0[part], part_frame)
+                positions[part] = to_trajectory(force, tasks[part], y0[part], part_frame)
         return Trajectories(positions.numpy(), z.numpy(), (task,) * size, y0.numpy(), g.numpy())
 
     # ----------------------------------------------------------------- fine-tune
@@ -434,7 +368,11 @@ class CVAEDMP:
         ``config.finetune_frozen``), and all are optimised together with Adam on
         ``p1 shape + p2 end + p3 via``: the mean distance to the untuned trajectory, the
         distance of the end to the goal and the summed via-point distances. Gradients flow
-        through the Rust adjoint of the rollout (and of the via-point distance).
+        through the Rust adjoint of the rollout (and of the via-point distance). The
+        trajectories whose via-points or end are not within ``config.finetune_tolerance``
+        afterwards are restarted, up to ``config.finetune_restarts`` times, with a smoothed
+        via term first (:func:`cvae_dmp.model.finetune.finetune_decoder`); the result says
+        per trajectory whether it converged.
 
         Parameters
         ----------
@@ -452,11 +390,14 @@ class CVAEDMP:
         sample : bool
             With a task or None: sample the latent of the untuned trajectory (else ``z = 0``).
         steps : int, optional
-            Adam steps (``config.finetune_steps`` by default).
+            Adam steps of the first run (``config.finetune_steps`` by default); a recovery
+            round takes 1.5 times as many.
 
         Returns
         -------
         FinetuneResult
+            With ``converged`` False where a trajectory still misses a via-point or its
+            end after the recovery rounds (its distances are in ``via_distance``).
 
         Raises
         ------
@@ -500,8 +441,10 @@ class CVAEDMP:
                 f"(max_via_distance = {self.config.max_via_distance})"
             )
         tasks = torch.tensor([self.task_names.index(t) for t in initial.tasks])
-        positions, loss = finetune_decoder(
-            self,
+        outcome = finetune_decoder(
+            self.force_decoder,
+            self.trajectory_map,
+            self.config,
             torch.from_numpy(initial.latents),
             tasks,
             y0,
@@ -511,10 +454,14 @@ class CVAEDMP:
             int(steps),
         )
         result = FinetuneResult(
-            Trajectories(positions.numpy(), initial.latents, initial.tasks, y0.numpy(), g.numpy()),
+            Trajectories(
+                outcome.positions.numpy(), initial.latents, initial.tasks, y0.numpy(), g.numpy()
+            ),
             initial.positions,
-            np.where(far, np.inf, loss.numpy()),
-            via.distance(positions).numpy(),
+            np.where(far, np.inf, outcome.loss.numpy()),
+            outcome.via_distance.numpy(),
+            outcome.converged.numpy() & ~far,
+            outcome.restarts.numpy(),
         )
         return result if source is not None else _best_task(result, len(self.task_names))
 
@@ -608,9 +555,12 @@ def _concatenate(parts: Sequence[Trajectories]) -> Trajectories:
 
 
 def _best_task(result: FinetuneResult, n_tasks: int) -> FinetuneResult:
-    """Per trajectory, the task (of ``n_tasks`` blocks of equal size) with the lowest loss."""
+    """Per trajectory, the task (of ``n_tasks`` blocks of equal size) with the lowest loss
+    among the converged ones (among all where none converged)."""
     size = len(result.loss) // n_tasks
-    best = result.loss.reshape(n_tasks, size).argmin(0) * size + np.arange(size)
+    missed = ~result.converged.reshape(n_tasks, size)
+    best = np.lexsort((result.loss.reshape(n_tasks, size), missed), axis=0)[0]
+    best = best * size + np.arange(size)
     t = result.trajectories
     return FinetuneResult(
         Trajectories(
@@ -623,4 +573,6 @@ def _best_task(result: FinetuneResult, n_tasks: int) -> FinetuneResult:
         result.initial[best],
         result.loss[best],
         result.via_distance[best],
+        result.converged[best],
+        result.restarts[best],
     )

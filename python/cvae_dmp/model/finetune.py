@@ -1,20 +1,19 @@
-"""Batched via-point fine-tune of the decoder's last layers (one copy per trajectory)."""
+"""Batched via-point fine-tune of the decoder's last layers (one copy per trajectory), with
+recovery of the trajectories that did not converge."""
 
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numpy as np
 import torch
 
 from cvae_dmp.dynamics import DMPConfig, via_point_distance
+from cvae_dmp.model.config import ModelConfig
+from cvae_dmp.model.parts import ForceDecoder, TrajectoryMap
 
-if TYPE_CHECKING:
-    from cvae_dmp.model.cvae_dmp import CVAEDMP
-
-__all__ = ["ViaPoints", "finetune_decoder", "finetune_loss", "minimise"]
+__all__ = ["FinetuneOutcome", "ViaPoints", "finetune_decoder", "finetune_loss", "minimise"]
 
 
 @dataclass(frozen=True)
@@ -95,6 +94,31 @@ class ViaPoints:
         at = (1.0 - frac) * take(low) + frac * take(low + 1)
         return _norm(at - self.points)
 
+    def smoothed_distance(self, y: torch.Tensor, temperature: float) -> torch.Tensor:
+        """A smooth stand-in for :meth:`distance`, shape (n, M).
+
+        Without times, the soft minimum ``-T log sum_k exp(-|y_k - p| / T)`` over the
+        samples ``k`` (an upper bound of the distance to the samples, off by at most
+        ``T log L``): every sample near the via-point gets a gradient, not only the nearest
+        one, which may be the fixed start. With times, the Huber form of the distance
+        (quadratic within ``T`` of the via-point).
+
+        Parameters
+        ----------
+        y : torch.Tensor, shape (n, L, d)
+        temperature : float
+            ``T`` > 0, in the units of ``y``.
+        """
+        if self.times is None:
+            d = _norm(y[:, None] - self.points[:, :, None])
+            return -temperature * torch.logsumexp(-d / temperature, dim=2)
+        d = self.distance(y)
+        return torch.where(d < temperature, 0.5 * d.square() / temperature + 0.5 * temperature, d)
+
+    def select(self, rows: torch.Tensor) -> ViaPoints:
+        """The via-points of some trajectories ``rows`` (int64, shape (k,))."""
+        return ViaPoints(self.points[rows], None if self.times is None else self.times[rows])
+
 
 def _norm(v: torch.Tensor) -> torch.Tensor:
     """Euclidean norm over the last axis, with a finite gradient at 0."""
@@ -107,6 +131,7 @@ def finetune_loss(
     goal: torch.Tensor,
     via: ViaPoints,
     weights: Sequence[float],
+    smoothing: float = 0.0,
 ) -> torch.Tensor:
     """The fine-tune objective ``p1 shape + p2 end + p3 via`` of each trajectory.
 
@@ -120,6 +145,9 @@ def finetune_loss(
     via : ViaPoints
     weights : sequence of float
         ``(p1, p2, p3)``.
+    smoothing : float
+        0 for the exact via term, else the temperature of
+        :meth:`ViaPoints.smoothed_distance`.
 
     Returns
     -------
@@ -128,10 +156,11 @@ def finetune_loss(
         times ``p2``, plus the summed via-point distances times ``p3``.
     """
     p_shape, p_end, p_via = weights
+    distance = via.distance(y) if smoothing == 0 else via.smoothed_distance(y, smoothing)
     return (
         p_shape * _norm(y - initial).mean(1)
         + p_end * _norm(y[:, -1] - goal)
-        + p_via * via.distance(y).sum(1)
+        + p_via * distance.sum(1)
     )
 
 
@@ -162,8 +191,38 @@ def minimise(
         schedule.step()
 
 
+@dataclass(frozen=True)
+class FinetuneOutcome:
+    """What :func:`finetune_decoder` returns, per trajectory.
+
+    Attributes
+    ----------
+    positions : torch.Tensor, shape (n, L, d), float64
+        The fine-tuned trajectories.
+    loss : torch.Tensor, shape (n,)
+        Their final (exact) losses.
+    via_distance : torch.Tensor, shape (n, M)
+        Distances of the via-points to them.
+    end_distance : torch.Tensor, shape (n,)
+        Distances of their ends to the goals.
+    converged : torch.Tensor of bool, shape (n,)
+        Every via-point and the end within the tolerance.
+    restarts : torch.Tensor of int64, shape (n,)
+        Recovery rounds each went through (0: the first run converged).
+    """
+
+    positions: torch.Tensor
+    loss: torch.Tensor
+    via_distance: torch.Tensor
+    end_distance: torch.Tensor
+    converged: torch.Tensor
+    restarts: torch.Tensor
+
+
 def finetune_decoder(
-    model: CVAEDMP,
+    decoder: ForceDecoder,
+    to_trajectory: TrajectoryMap,
+    config: ModelConfig,
     z: torch.Tensor,
     tasks: torch.Tensor,
     start: torch.Tensor,
@@ -171,13 +230,27 @@ def finetune_decoder(
     initial: torch.Tensor,
     via: ViaPoints,
     steps: int,
-) -> tuple[torch.Tensor, torch.Tensor]:
-    """Tune per-trajectory copies of the decoder's last layers, all in one optimisation.
+) -> FinetuneOutcome:
+    """Tune per-trajectory copies of the decoder's last layers, then recover the misses.
+
+    The first run optimises every trajectory's copy together (Adam, ``steps`` steps, the
+    exact loss). A trajectory converged when every via-point and its end lie within
+    ``config.finetune_tolerance``. Each of up to ``config.finetune_restarts`` recovery
+    rounds restarts the ones that did not from the untuned layers: ``steps // 2`` steps on
+    the loss with the via term smoothed (temperature ``r * config.finetune_smoothing`` in
+    round ``r``: a soft minimum over the samples gives every nearby sample a gradient, so a
+    via-point whose nearest point is the fixed start still pulls), then ``steps`` steps on
+    the exact loss. A round's result replaces the previous one where it brings the via-points
+    closer.
 
     Parameters
     ----------
-    model : CVAEDMP
-        A trained model (its network is not changed).
+    decoder : ForceDecoder
+        The trained decoder (not changed).
+    to_trajectory : TrajectoryMap
+        Decoder outputs to world trajectories.
+    config : ModelConfig
+        Its ``finetune_*`` fields.
     z : torch.Tensor, shape (n, latent_dim)
     tasks : torch.Tensor of int64, shape (n,)
     start, goal : torch.Tensor, shape (n, d), float64
@@ -185,44 +258,66 @@ def finetune_decoder(
         The untuned trajectories (the shape reference).
     via : ViaPoints
     steps : int
-        Adam steps.
+        Adam steps of the first run.
 
     Returns
     -------
-    positions : torch.Tensor, shape (n, L, d), float64
-        The fine-tuned trajectories.
-    loss : torch.Tensor, shape (n,)
-        Their final losses.
+    FinetuneOutcome
     """
-    cfg = model.config
-    decoder = model.network.decoder
-    frozen = cfg.finetune_frozen
-    frame = model.frame(start, goal)
+    frozen = config.finetune_frozen
+    features = decoder.features(z, tasks, frozen)
+    frame = to_trajectory.frame(start, goal)
+
+    def tune(rows: torch.Tensor, smoothing: float) -> tuple[torch.Tensor, torch.Tensor]:
+        layers = decoder.layer_copies(len(rows), frozen)
+        part_frame = (frame[0][rows], frame[1][rows])
+        part_via = via.select(rows)
+
+        def positions() -> torch.Tensor:
+            out = decoder.head(features[rows], layers)
+            return to_trajectory(out, tasks[rows], start[rows], part_frame)
+
+        def objective(temperature: float) -> Callable[[], torch.Tensor]:
+            weights = config.finetune_weights
+            return lambda: finetune_loss(
+                positions(), initial[rows], goal[rows], part_via, weights, temperature
+            )
+
+        parameters = [p for pair in layers for p in pair]
+        if smoothing > 0:
+            minimise(parameters, objective(smoothing), max(1, steps // 2), config.finetune_lr)
+        minimise(parameters, objective(0.0), steps, config.finetune_lr)
+        with torch.no_grad():
+            y = positions()
+        return y, part_via.distance(y)
+
+    everyone = torch.arange(len(z))
+    y, distance = tune(everyone, 0.0)
+    restarts = torch.zeros(len(z), dtype=torch.int64)
+    tolerance = config.finetune_tolerance
+    for round_ in range(1, config.finetune_restarts + 1):
+        missed = ~_converged(y, goal, distance, tolerance)
+        if not missed.any():
+            break
+        rows = everyone[missed]
+        y_new, distance_new = tune(rows, round_ * config.finetune_smoothing)
+        better = distance_new.amax(1) < distance[rows].amax(1)
+        y[rows[better]], distance[rows[better]] = y_new[better], distance_new[better]
+        restarts[rows] = round_
     with torch.no_grad():
-        features = decoder.features(z.float(), model.network.condition(tasks), frozen)
-    layers = [
-        (
-            layer.weight.detach().expand(len(z), -1, -1).clone().requires_grad_(True),
-            layer.bias.detach().expand(len(z), -1).clone().requires_grad_(True),
-        )
-        for layer in decoder.layers[frozen:]
-    ]
-
-    def forward() -> tuple[torch.Tensor, torch.Tensor]:
-        h = features
-        for i, (weight, bias) in enumerate(layers):
-            h = torch.baddbmm(bias[:, :, None], weight, h[:, :, None])[:, :, 0]
-            h = torch.relu(h) if i < len(layers) - 1 else h
-        force = model.denormalise(h.reshape(-1, *decoder.shape))
-        y = model.trajectory(force, tasks, start, frame)
-        return y, finetune_loss(y, initial, goal, via, cfg.finetune_weights)
-
-    minimise(
-        [p for pair in layers for p in pair],
-        lambda: forward()[1],
-        steps,
-        cfg.finetune_lr,
+        loss = finetune_loss(y, initial, goal, via, config.finetune_weights)
+    return FinetuneOutcome(
+        y,
+        loss,
+        distance,
+        _norm(y[:, -1] - goal),
+        _converged(y, goal, distance, tolerance),
+        restarts,
     )
-    with torch.no_grad():
-        y, loss = forward()
-    return y, loss
+
+
+def _converged(
+    y: torch.Tensor, goal: torch.Tensor, distance: torch.Tensor, tolerance: float
+) -> torch.Tensor:
+    """Whether every via-point ``distance`` ``(n, M)`` and the end of ``y`` are within tolerance."""
+    return (distance.amax(1) <= tolerance) & (_norm(y[:, -1] - goal) <= tolerance)
