@@ -17,13 +17,19 @@ def test_evaluate_trains_and_reports(tmp_path) -> None:
     assert set(report) == {"train", "1", "7"}
     assert report["train"]["train_s"] > 0
     for task in ("1", "7"):
-        assert set(report[task]) == set(METRICS)
-        assert all(np.isfinite(v) for v in report[task].values())
-        assert report[task]["end_error"] < 1e-9
-        assert report[task]["via_error"] < 0.2
+        row = report[task]
+        assert set(row) == {*METRICS, "unconverged"}
+        assert all(np.isfinite(v) for v in row.values())
+        assert row["end_error"] < 1e-9
+        assert row["via_error"] < 0.2
+        for name in ("via_error", "shape_error"):
+            ordered = [row[f"{name}_median"], row[f"{name}_p95"], row[f"{name}_max"]]
+            assert np.all(np.diff(ordered) >= -1e-12) and row[name] <= ordered[-1] + 1e-12
+        assert isinstance(row["via_missed"], int) and 0 <= row["via_missed"] <= 4
+        assert isinstance(row["unconverged"], int) and 0 <= row["unconverged"] <= 4
     again = evaluate(model, ["7"], n_goals=4)
     assert set(again) == {"7"} and np.isnan(again["7"]["spread_ratio"])
     json_path, md_path = write_report(report, tmp_path / "table")
     assert json.loads(json_path.read_text()) == report
     text = md_path.read_text()
-    assert "| 7 |" in text and "Training:" in text
+    assert "| 7 |" in text and "Training:" in text and "not converged" in text

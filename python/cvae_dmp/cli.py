@@ -171,9 +171,10 @@ def _finetune(args: argparse.Namespace) -> None:
     _write_trajectories(tuned.positions, tuned.tasks, out)
     distances = ", ".join(f"{d:.2g}" for d in result.via_distance[0])
     end = float(np.linalg.norm(tuned.positions[0, -1] - tuned.goal[0]))
+    state = "converged" if result.converged[0] else "NOT converged"
     print(
         f"task {tuned.tasks[0]}: via-point distances {distances}, end error {end:.2g}, "
-        f"loss {result.loss[0]:.3g}; wrote {out}"
+        f"loss {result.loss[0]:.3g}, {state}; wrote {out}"
     )
 
 

@@ -21,7 +21,7 @@ import torch
 
 from cvae_dmp.data import DIGITS, Dataset
 from cvae_dmp.dynamics import DMPConfig, via_point_distance
-from cvae_dmp.model import CVAEDMP
+from cvae_dmp.model import CVAEDMP, ModelConfig
 from cvae_dmp.model.frame import to_canonical
 
 if TYPE_CHECKING:
@@ -41,12 +41,22 @@ __all__ = [
     "write_report",
 ]
 
-#: The per-task metrics of :func:`evaluate`, in table order.
+#: The per-task metrics of :func:`evaluate`, in table order. ``via_error`` and
+#: ``shape_error`` are means over the trajectories, with their median, 95th percentile and
+#: maximum beside them; ``via_missed`` counts the trajectories with a via-point error above
+#: the fine-tune tolerance.
 METRICS: tuple[str, ...] = (
     "end_error",
     "end_error_tuned",
     "via_error",
+    "via_error_median",
+    "via_error_p95",
+    "via_error_max",
+    "via_missed",
     "shape_error",
+    "shape_error_median",
+    "shape_error_p95",
+    "shape_error_max",
     "shape_mse",
     "finetune_s",
     "spread_ratio",
@@ -188,16 +198,39 @@ def spread_ratio(model: CVAEDMP, dataset: Dataset, task: str, n_per_demo: int = 
     )
 
 
+def _distribution(name: str, values: np.ndarray) -> dict[str, float]:
+    """Mean, median, 95th percentile and maximum of ``values`` ``(n,)`` as ``name``, ``name_*``."""
+    return {
+        name: float(values.mean()),
+        f"{name}_median": float(np.median(values)),
+        f"{name}_p95": float(np.percentile(values, 95)),
+        f"{name}_max": float(values.max()),
+    }
+
+
 def _metrics(
-    y: np.ndarray, y_tuned: np.ndarray, goals: np.ndarray, via: np.ndarray, seconds: float
+    y: np.ndarray,
+    y_tuned: np.ndarray,
+    goals: np.ndarray,
+    via: np.ndarray,
+    seconds: float,
+    tolerance: float,
 ) -> dict[str, float]:
-    """The protocol's errors of untuned ``y`` and tuned ``y_tuned`` ``(n, L, d)``."""
+    """The protocol's errors of untuned ``y`` and tuned ``y_tuned`` ``(n, L, d)``.
+
+    The via-point error of a trajectory is the largest distance of its via-points ``(n, M,
+    d)``, its shape error the mean distance of its points to the untuned ones; their
+    distributions over the trajectories are reported, and the number of trajectories with
+    a via-point error above ``tolerance``.
+    """
     shape = np.linalg.norm(y_tuned - y, axis=2)
+    via_error = via_point_distance(y_tuned, via).max(1)
     return {
         "end_error": float(np.linalg.norm(y[:, -1] - goals, axis=1).mean()),
         "end_error_tuned": float(np.linalg.norm(y_tuned[:, -1] - goals, axis=1).mean()),
-        "via_error": float(via_point_distance(y_tuned, via).mean()),
-        "shape_error": float(shape.mean()),
+        **_distribution("via_error", via_error),
+        "via_missed": int((via_error > tolerance).sum()),
+        **_distribution("shape_error", shape.mean(1)),
         "shape_mse": float(np.square(shape).mean()),
         "finetune_s": seconds / len(y),
     }
@@ -221,7 +254,11 @@ def protocol_via_points(y: np.ndarray) -> np.ndarray:
 
 
 def evaluate_baseline(
-    baseline: Baseline, dataset: Dataset, cases: dict[str, ProtocolCase], dmp: DMPConfig
+    baseline: Baseline,
+    dataset: Dataset,
+    cases: dict[str, ProtocolCase],
+    dmp: DMPConfig,
+    tolerance: float = ModelConfig.finetune_tolerance,
 ) -> tuple[float, dict[str, dict[str, float]]]:
     """Fit a baseline and run the protocol on the given cases.
 
@@ -234,6 +271,8 @@ def evaluate_baseline(
         :func:`protocol_cases` of the tasks, the same as CVAEDMP's.
     dmp : DMPConfig
         The frame of the spread ratio (CVAEDMP's).
+    tolerance : float
+        The via-point tolerance of ``via_missed`` (CVAEDMP's fine-tune tolerance).
 
     Returns
     -------
@@ -252,7 +291,7 @@ def evaluate_baseline(
         begin = time.perf_counter()
         tuned = baseline.finetune(untuned, via)
         elapsed = time.perf_counter() - begin
-        report[task] = _metrics(untuned.positions, tuned, case.goals, via, elapsed)
+        report[task] = _metrics(untuned.positions, tuned, case.goals, via, elapsed, tolerance)
         report[task]["spread_ratio"] = _spread_ratio(
             lambda start, goal, task=task: baseline.generate(task, start, goal, True).positions,
             dataset.of_task(task),
@@ -295,7 +334,10 @@ def evaluate(
     -------
     dict
         Per task name, the metrics of :data:`METRICS` (``finetune_s``: wall time of the
-        batched fine-tune per trajectory; ``spread_ratio``: NaN without a data set);
+        batched fine-tune per trajectory, recovery included; ``via_missed``: trajectories
+        with a via-point error above ``model.config.finetune_tolerance``; ``unconverged``:
+        those the fine-tune flagged as not converged, via-point or end; ``spread_ratio``:
+        NaN without a data set);
         ``"train": {"train_s": ...}`` when the model was trained here; with baselines,
         ``"baselines": {name: {task: metrics}}`` and ``"baseline_train_s": {name: s}``.
 
@@ -322,14 +364,18 @@ def evaluate(
         begin = time.perf_counter()
         tuned = model.finetune(untuned, via_points=via)
         elapsed = time.perf_counter() - begin
-        report[task] = _metrics(
-            untuned.positions, tuned.trajectories.positions, case.goals, via, elapsed
-        )
+        tolerance = model.config.finetune_tolerance
+        positions = tuned.trajectories.positions
+        report[task] = _metrics(untuned.positions, positions, case.goals, via, elapsed, tolerance)
+        report[task]["unconverged"] = int((~tuned.converged).sum())
         report[task]["spread_ratio"] = (
             spread_ratio(model, dataset, task) if dataset else float("nan")
         )
     if baselines:
-        results = {b.name: evaluate_baseline(b, dataset, cases, model.dmp) for b in baselines}
+        tolerance = model.config.finetune_tolerance
+        results = {
+            b.name: evaluate_baseline(b, dataset, cases, model.dmp, tolerance) for b in baselines
+        }
         report["baselines"] = {name: table for name, (_, table) in results.items()}
         report["baseline_train_s"] = {name: seconds for name, (seconds, _) in results.items()}
     return report
@@ -382,6 +428,10 @@ def markdown(report: dict[str, Any]) -> str:
         rows.append(_row(task, "cvae_dmp", report[task]))
         rows += [_row(task, name, table[task]) for name, table in baselines.items()]
     rows.append("")
+    flagged = {task: report[task].get("unconverged") for task in task_names(report)}
+    if flagged and None not in flagged.values():
+        counts = ", ".join(f"{task}: {count}" for task, count in flagged.items())
+        rows.append(f"Fine-tunes flagged as not converged (cvae_dmp), per task: {counts}")
     if "train" in report:
         rows.append(f"Training: {report['train']['train_s']:.2f} s (cvae_dmp)")
     times = report.get("baseline_train_s", {})
