@@ -239,9 +239,9 @@ def finetune_decoder(
     rounds restarts the ones that did not from the untuned layers: ``steps // 2`` steps on
     the loss with the via term smoothed (temperature ``r * config.finetune_smoothing`` in
     round ``r``: a soft minimum over the samples gives every nearby sample a gradient, so a
-    via-point whose nearest point is the fixed start still pulls), then ``steps`` steps on
-    the exact loss. A round's result replaces the previous one where it brings the via-points
-    closer.
+    via-point whose nearest point is the fixed start still pulls), then ``(r + 1) * steps``
+    steps on the exact loss (a longer decay of the learning rate for the slow ones). A
+    round's result replaces the previous one where it brings the via-points closer.
 
     Parameters
     ----------
@@ -268,7 +268,7 @@ def finetune_decoder(
     features = decoder.features(z, tasks, frozen)
     frame = to_trajectory.frame(start, goal)
 
-    def tune(rows: torch.Tensor, smoothing: float) -> tuple[torch.Tensor, torch.Tensor]:
+    def tune(rows: torch.Tensor, round_: int) -> tuple[torch.Tensor, torch.Tensor]:
         layers = decoder.layer_copies(len(rows), frozen)
         part_frame = (frame[0][rows], frame[1][rows])
         part_via = via.select(rows)
@@ -284,15 +284,16 @@ def finetune_decoder(
             )
 
         parameters = [p for pair in layers for p in pair]
-        if smoothing > 0:
+        if round_ > 0:
+            smoothing = round_ * config.finetune_smoothing
             minimise(parameters, objective(smoothing), max(1, steps // 2), config.finetune_lr)
-        minimise(parameters, objective(0.0), steps, config.finetune_lr)
+        minimise(parameters, objective(0.0), (round_ + 1) * steps, config.finetune_lr)
         with torch.no_grad():
             y = positions()
         return y, part_via.distance(y)
 
     everyone = torch.arange(len(z))
-    y, distance = tune(everyone, 0.0)
+    y, distance = tune(everyone, 0)
     restarts = torch.zeros(len(z), dtype=torch.int64)
     tolerance = config.finetune_tolerance
     for round_ in range(1, config.finetune_restarts + 1):
@@ -300,7 +301,7 @@ def finetune_decoder(
         if not missed.any():
             break
         rows = everyone[missed]
-        y_new, distance_new = tune(rows, round_ * config.finetune_smoothing)
+        y_new, distance_new = tune(rows, round_)
         better = distance_new.amax(1) < distance[rows].amax(1)
         y[rows[better]], distance[rows[better]] = y_new[better], distance_new[better]
         restarts[rows] = round_
