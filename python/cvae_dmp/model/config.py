@@ -24,6 +24,10 @@ class ModelConfig:
         Decoder hidden widths (two: three fully connected layers in all).
     epochs, batch_size : int
         Adam epochs over the (augmented) training set, minibatch size.
+    max_steps : int
+        Budget of Adam steps: training stops after ``min(epochs * batches per epoch,
+        max_steps)`` steps (the learning rate and KL schedules span that many), so its cost
+        does not grow with the number of demonstrations past the budget.
     learning_rate, weight_decay : float
         Adam settings; the learning rate decays by cosine to 5% of its start.
     kl_weight : float
@@ -73,6 +77,7 @@ class ModelConfig:
     decoder_hidden: tuple[int, ...] = (64, 128)
     epochs: int = 40
     batch_size: int = 512
+    max_steps: int = 400
     learning_rate: float = 3e-3
     weight_decay: float = 0.0
     kl_weight: float = 1.0
@@ -94,7 +99,14 @@ class ModelConfig:
     def __post_init__(self) -> None:
         for name in ("channels", "decoder_hidden", "finetune_weights"):
             object.__setattr__(self, name, tuple(getattr(self, name)))
-        positive = ("latent_dim", "encoder_hidden", "epochs", "batch_size", "finetune_steps")
+        positive = (
+            "latent_dim",
+            "encoder_hidden",
+            "epochs",
+            "batch_size",
+            "max_steps",
+            "finetune_steps",
+        )
         for name in positive:
             if int(getattr(self, name)) < 1:
                 raise ValueError(f"ModelConfig.{name} must be >= 1, got {getattr(self, name)}")

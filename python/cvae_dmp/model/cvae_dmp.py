@@ -203,21 +203,23 @@ class CVAEDMP:
         return self.dmp
 
     def _train(self, x: torch.Tensor, labels: torch.Tensor, progress: bool) -> None:
+        """Adam over shuffled minibatches: ``epochs`` passes, at most ``max_steps`` steps."""
         cfg, net = self.config, self.network
         generator = torch.Generator().manual_seed(cfg.seed)
         optimizer = torch.optim.Adam(
             net.parameters(), lr=cfg.learning_rate, weight_decay=cfg.weight_decay
         )
-        n_batches = math.ceil(x.shape[0] / cfg.batch_size)
+        total = min(cfg.epochs * math.ceil(x.shape[0] / cfg.batch_size), cfg.max_steps)
         schedule = torch.optim.lr_scheduler.CosineAnnealingLR(
-            optimizer, cfg.epochs * n_batches, eta_min=0.05 * cfg.learning_rate
+            optimizer, total, eta_min=0.05 * cfg.learning_rate
         )
-        ramp = max(1.0, cfg.kl_anneal * cfg.epochs * n_batches)
-        bar = tqdm(range(cfg.epochs), desc="CVAEDMP.fit", disable=not progress, leave=False)
+        ramp = max(1.0, cfg.kl_anneal * total)
+        bar = tqdm(total=total, desc="CVAEDMP.fit", disable=not progress, leave=False)
         step = 0
-        for _ in bar:
+        while step < total:
             order = torch.randperm(x.shape[0], generator=generator)
-            for batch in order.split(cfg.batch_size):
+            batches = order.split(cfg.batch_size)[: total - step]
+            for batch in batches:
                 reconstruction, mean, logvar = net(x[batch], labels[batch], generator)
                 error = (reconstruction - x[batch]).square().sum((1, 2)).mean()
                 kl = 0.5 * (mean.square() + logvar.exp() - 1.0 - logvar).sum(1).mean()
@@ -227,7 +229,9 @@ class CVAEDMP:
                 optimizer.step()
                 schedule.step()
                 step += 1
+            bar.update(len(batches))
             bar.set_postfix(reconstruction=f"{error.item():.3g}", kl=f"{kl.item():.3g}")
+        bar.close()
 
     def _fit_task_scale(self) -> torch.Tensor:
         """The paper's ``s`` per task and dimension, solved exactly on the mean latent.
@@ -390,8 +394,8 @@ class CVAEDMP:
         sample : bool
             With a task or None: sample the latent of the untuned trajectory (else ``z = 0``).
         steps : int, optional
-            Adam steps of the first run (``config.finetune_steps`` by default); a recovery
-            round takes 1.5 times as many.
+            Adam steps of the first run (``config.finetune_steps`` by default); recovery
+            round ``r`` takes ``r + 1.5`` times as many.
 
         Returns
         -------
