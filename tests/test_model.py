@@ -8,7 +8,7 @@ import torch
 from cvae_dmp import CVAEDMP, Dataset, DMPConfig, fit_weights, forcing, rollout
 from cvae_dmp.data import UnknownTaskError
 from cvae_dmp.evaluation import spread_ratio
-from cvae_dmp.model import ModelConfig, ModelFileError, augment
+from cvae_dmp.model import ModelConfig, ModelFileError, Trajectories, augment
 from cvae_dmp.model.io import FORMAT, save_model
 
 SMALL = ModelConfig(epochs=80, batch_size=64, augment_per_demo=10, finetune_steps=60)
@@ -139,6 +139,27 @@ def test_finetune_steps_override(model: CVAEDMP) -> None:
     for bad in (0, -1, 2.5, True):
         with pytest.raises(ValueError, match="steps"):
             model.finetune(untuned, via_points=via, steps=bad)
+
+
+def test_finetune_meets_the_targets_whatever_the_rounding(model: CVAEDMP) -> None:
+    # Rounding differs between CPUs; a latent moved by 1e-6 stands for it. Every trajectory
+    # of every version must still pass its via-point, end on its goal and keep its shape.
+    goals = GOAL + 0.3 * np.random.default_rng(3).standard_normal((12, 2))
+    rng = np.random.default_rng(4)
+    for task in ("1", "2"):
+        untuned = model.generate(task, START, goals)
+        via = untuned.positions[:, 50][:, None] + np.array([-0.2, 0.0])
+        for bump in (0.0, 1e-6, -1e-6):
+            latents = untuned.latents + bump * rng.standard_normal(untuned.latents.shape)
+            moved = Trajectories(
+                untuned.positions, latents, untuned.tasks, untuned.start, untuned.goal
+            )
+            result = model.finetune(moved, via_points=via)
+            tuned = result.trajectories.positions
+            assert result.converged.all(), result.via_distance[~result.converged]
+            assert result.via_distance.max() <= 0.002
+            assert np.linalg.norm(tuned[:, -1] - goals, axis=1).max() <= 1e-6
+            assert np.linalg.norm(tuned - untuned.positions, axis=2).mean() <= 0.02
 
 
 def test_finetune_says_which_trajectories_miss(model: CVAEDMP) -> None:
