@@ -240,8 +240,9 @@ def finetune_decoder(
     the loss with the via term smoothed (temperature ``r * config.finetune_smoothing`` in
     round ``r``: a soft minimum over the samples gives every nearby sample a gradient, so a
     via-point whose nearest point is the fixed start still pulls), then ``(r + 1) * steps``
-    steps on the exact loss (a longer decay of the learning rate for the slow ones). A
-    round's result replaces the previous one where it brings the via-points closer.
+    steps on the exact loss (a longer decay of the learning rate for the slow ones) and
+    ``steps`` more from there at a tenth of the learning rate. A round's result replaces
+    the previous one where it brings the via-points closer.
 
     Parameters
     ----------
@@ -288,6 +289,8 @@ def finetune_decoder(
             smoothing = round_ * config.finetune_smoothing
             minimise(parameters, objective(smoothing), max(1, steps // 2), config.finetune_lr)
         minimise(parameters, objective(0.0), (round_ + 1) * steps, config.finetune_lr)
+        if round_ > 0:
+            minimise(parameters, objective(0.0), steps, 0.1 * config.finetune_lr)
         with torch.no_grad():
             y = positions()
         return y, part_via.distance(y)
