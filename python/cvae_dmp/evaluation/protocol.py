@@ -17,12 +17,11 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import torch
 
 from cvae_dmp.data import DIGITS, Dataset
 from cvae_dmp.dynamics import DMPConfig, via_point_distance
 from cvae_dmp.model import CVAEDMP, ModelConfig
-from cvae_dmp.model.frame import to_canonical
+from cvae_dmp.model.augment import canonical_spread
 
 if TYPE_CHECKING:
     from cvae_dmp.evaluation.baselines import Baseline
@@ -148,13 +147,6 @@ def protocol_cases(
     return cases
 
 
-def _spread(y: np.ndarray, dmp: DMPConfig) -> float:
-    """RMS distance to the mean trajectory in the canonical frame of each trajectory."""
-    t = torch.from_numpy(y)
-    canonical = to_canonical(t, t[:, 0], t[:, -1], dmp)
-    return float((canonical - canonical.mean(0)).square().sum(-1).mean().sqrt())
-
-
 def _spread_ratio(
     generate: Callable[[np.ndarray, np.ndarray], np.ndarray],
     demos: np.ndarray,
@@ -162,12 +154,12 @@ def _spread_ratio(
     n_per_demo: int,
 ) -> float:
     """Spread of ``generate(start, goal)`` at the demos' starts and goals over theirs."""
-    reference = _spread(demos, dmp)
+    reference = canonical_spread(demos, dmp)
     if reference == 0.0:
         return float("nan")
     start = np.repeat(demos[:, 0], n_per_demo, 0)
     goal = np.repeat(demos[:, -1], n_per_demo, 0)
-    return _spread(generate(start, goal), dmp) / reference
+    return canonical_spread(generate(start, goal), dmp) / reference
 
 
 def spread_ratio(model: CVAEDMP, dataset: Dataset, task: str, n_per_demo: int = 10) -> float:

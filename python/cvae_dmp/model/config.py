@@ -38,7 +38,17 @@ class ModelConfig:
     augment_per_demo : int
         Augmented samples per demonstration (0: train on the demonstrations only).
     augment_k : float
-        Relative weight noise ``k`` of the augmentation ``w (1 + k eps)``.
+        Relative weight noise ``k`` of the augmentation ``w (1 + k eps)`` (with
+        ``augment_spread``: of the tasks with a single demonstration only).
+    augment_spread : float or None
+        Scale the augmentation per task to the demonstrations' own variety: the samples
+        of a task deviate from their demonstration by this fraction of the task's RMS
+        spread (see :func:`cvae_dmp.model.augment`); None for the paper's fixed ``k``.
+    calibrate_prior : bool
+        After training, shrink the prior's ``z`` per task (never widen it) so that the
+        generated trajectories vary at most as much as the task's demonstrations (tasks
+        with two or more); near-identical demonstrations then give near-identical
+        trajectories.
     task_scale : bool
         Fit the paper's per-task, per-dimension force scale ``s`` (exactly, from two rollouts
         of the task's mean-latent force). Off by default: with a phase that fades, the
@@ -84,6 +94,8 @@ class ModelConfig:
     kl_anneal: float = 0.3
     augment_per_demo: int = 25
     augment_k: float = 0.1
+    augment_spread: float | None = 0.5
+    calibrate_prior: bool = True
     task_scale: bool = False
     end_correction: bool = True
     finetune_weights: tuple[float, float, float] = (0.6, 0.2, 0.2)
@@ -126,6 +138,8 @@ class ModelConfig:
             )
         if not self.finetune_smoothing > 0:
             raise ValueError("ModelConfig.finetune_smoothing must be > 0")
+        if self.augment_spread is not None and not self.augment_spread >= 0:
+            raise ValueError("ModelConfig.augment_spread must be None or >= 0")
         if self.augment_per_demo < 0 or self.augment_k < 0:
             raise ValueError("ModelConfig.augment_per_demo and augment_k must be >= 0")
 

@@ -14,7 +14,7 @@ from tqdm.auto import tqdm
 from cvae_dmp.data import Dataset, UnknownTaskError
 from cvae_dmp.dynamics import DMPConfig, inverse_dynamics, rollout
 from cvae_dmp.model import io
-from cvae_dmp.model.augment import augment
+from cvae_dmp.model.augment import augment, canonical_spread
 from cvae_dmp.model.config import ModelConfig
 from cvae_dmp.model.finetune import ViaPoints, finetune_decoder
 from cvae_dmp.model.frame import to_canonical
@@ -106,6 +106,7 @@ class CVAEDMP:
         self.force_mean: torch.Tensor | None = None
         self.force_std: torch.Tensor | None = None
         self.task_scale: torch.Tensor | None = None
+        self.latent_scale: torch.Tensor | None = None
         self._generator = torch.Generator().manual_seed(self.config.seed)
 
     # ------------------------------------------------------------------ training
@@ -144,7 +145,13 @@ class CVAEDMP:
         cfg = self.config
         rng = np.random.default_rng(cfg.seed)
         samples, source = augment(
-            dataset.trajectories, dmp, cfg.augment_per_demo, cfg.augment_k, rng
+            dataset.trajectories,
+            dmp,
+            cfg.augment_per_demo,
+            cfg.augment_k,
+            rng,
+            dataset.labels,
+            cfg.augment_spread,
         )
         y = torch.from_numpy(np.concatenate((dataset.trajectories, samples)))
         labels = torch.from_numpy(np.concatenate((dataset.labels, dataset.labels[source])))
@@ -172,6 +179,11 @@ class CVAEDMP:
             self._fit_task_scale()
             if cfg.task_scale
             else torch.ones(len(self.task_names), dmp.n_dims, dtype=torch.float64)
+        )
+        self.latent_scale = (
+            self._fit_latent_scale(dataset)
+            if cfg.calibrate_prior
+            else torch.ones(len(self.task_names), dtype=torch.float64)
         )
         return self
 
@@ -251,6 +263,40 @@ class CVAEDMP:
         usable = gain != 0
         return torch.where(usable, (goal - base) / torch.where(usable, gain, 1.0), 1.0)
 
+    def _fit_latent_scale(self, dataset: Dataset, n_per_demo: int = 10) -> torch.Tensor:
+        """Per task, the factor ``<= 1`` on the prior's ``z`` that keeps the generated spread
+        at most the demonstrations' own.
+
+        The spread (:func:`~cvae_dmp.model.augment.canonical_spread`) of ``n_per_demo``
+        trajectories per demonstration, at the demonstrations' starts and goals and from a
+        generator of its own (seed + 1), is compared with theirs; the factor is shrunk by
+        their ratio three times (the spread is not quite linear in it). Tasks with a single
+        demonstration keep 1 (their variety is the augmentation's, ``augment_k``).
+
+        Returns
+        -------
+        torch.Tensor, shape (K,), float64
+        """
+        generator = torch.Generator().manual_seed(self.config.seed + 1)
+        decoder, to_trajectory = self.force_decoder, self.trajectory_map
+        scale = torch.ones(len(self.task_names), dtype=torch.float64)
+        for index, task in enumerate(self.task_names):
+            demos = dataset.of_task(task)
+            wanted = canonical_spread(demos, self.dmp)
+            if len(demos) < 2 or wanted == 0:
+                continue
+            start = torch.from_numpy(np.repeat(demos[:, 0], n_per_demo, 0))
+            goal = torch.from_numpy(np.repeat(demos[:, -1], n_per_demo, 0))
+            frame, tasks = to_trajectory.frame(start, goal), torch.full((len(start),), index)
+            noise = torch.randn(len(start), self.config.latent_dim, generator=generator)
+            for _ in range(3):
+                with torch.no_grad():
+                    force = decoder(float(scale[index]) * noise, tasks)
+                    y = to_trajectory(force, tasks, start, frame).numpy()
+                got = canonical_spread(y, self.dmp)
+                scale[index] = min(1.0, float(scale[index]) * wanted / got) if got > 0 else 1.0
+        return scale
+
     # ---------------------------------------------------------------- generation
 
     def _require_fitted(self) -> None:
@@ -325,7 +371,8 @@ class CVAEDMP:
         n : int, optional
             Number of trajectories; by default the rows of ``start`` / ``goal``, or 1.
         sample : bool
-            Sample ``z ~ N(0, I)`` (the model's seeded generator); else the mean ``z = 0``.
+            Sample ``z ~ N(0, c^2 I)`` (the model's seeded generator; ``c`` the task's
+            ``latent_scale``, see ``ModelConfig.calibrate_prior``); else the mean ``z = 0``.
 
         Returns
         -------
@@ -342,7 +389,7 @@ class CVAEDMP:
         index = self._task_index(task)
         size = self._batch_size(n, start, goal)
         y0, g = self._points("start", start, size), self._points("goal", goal, size)
-        z = self.latents(size, sample)
+        z = self.latents(size, sample) * self.latent_scale[index].float()
         tasks = torch.full((size,), index)
         decoder, to_trajectory = self.force_decoder, self.trajectory_map
         frame = to_trajectory.frame(y0, g)
@@ -395,7 +442,7 @@ class CVAEDMP:
             With a task or None: sample the latent of the untuned trajectory (else ``z = 0``).
         steps : int, optional
             Adam steps of the first run (``config.finetune_steps`` by default); recovery
-            round ``r`` takes ``r + 1.5`` times as many.
+            round ``r`` takes ``r + 2.5`` times as many.
 
         Returns
         -------
@@ -489,6 +536,7 @@ class CVAEDMP:
                 "force_mean": self.force_mean,
                 "force_std": self.force_std,
                 "task_scale": self.task_scale,
+                "latent_scale": self.latent_scale,
             },
         )
 
@@ -529,6 +577,9 @@ class CVAEDMP:
             model.network.load_state_dict(content["state_dict"])
             model.force_mean, model.force_std = content["force_mean"], content["force_std"]
             model.task_scale = content["task_scale"]
+            model.latent_scale = content.get(
+                "latent_scale", torch.ones(len(model.task_names), dtype=torch.float64)
+            )
         except (KeyError, TypeError, ValueError, RuntimeError) as err:
             raise io.ModelFileError(
                 f"{os.fspath(path)}: inconsistent model content ({err})"
@@ -545,7 +596,8 @@ class CVAEDMP:
         CVAEDMP
         """
         other = type(self)(replace(self.config, **changes), self.dmp)
-        for name in ("task_names", "network", "force_mean", "force_std", "task_scale"):
+        names = ("task_names", "network", "force_mean", "force_std", "task_scale", "latent_scale")
+        for name in names:
             setattr(other, name, getattr(self, name))
         return other
 
