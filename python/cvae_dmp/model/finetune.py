@@ -203,8 +203,6 @@ class FinetuneOutcome:
         Their final (exact) losses.
     via_distance : torch.Tensor, shape (n, M)
         Distances of the via-points to them.
-    end_distance : torch.Tensor, shape (n,)
-        Distances of their ends to the goals.
     converged : torch.Tensor of bool, shape (n,)
         Every via-point and the end within the tolerance.
     restarts : torch.Tensor of int64, shape (n,)
@@ -214,7 +212,6 @@ class FinetuneOutcome:
     positions: torch.Tensor
     loss: torch.Tensor
     via_distance: torch.Tensor
-    end_distance: torch.Tensor
     converged: torch.Tensor
     restarts: torch.Tensor
 
@@ -310,14 +307,7 @@ def finetune_decoder(
         restarts[rows] = round_
     with torch.no_grad():
         loss = finetune_loss(y, initial, goal, via, config.finetune_weights)
-    return FinetuneOutcome(
-        y,
-        loss,
-        distance,
-        _norm(y[:, -1] - goal),
-        _converged(y, goal, distance, tolerance),
-        restarts,
-    )
+    return FinetuneOutcome(y, loss, distance, _converged(y, goal, distance, tolerance), restarts)
 
 
 def _converged(
