@@ -15,6 +15,13 @@ from cvae_dmp.model.parts import ForceDecoder, TrajectoryMap
 
 __all__ = ["FinetuneOutcome", "ViaPoints", "finetune_decoder", "finetune_loss", "minimise"]
 
+#: Per-trajectory weights ``(n, out, in)`` and biases ``(n, out)`` of the tuned layers.
+Layers = list[tuple[torch.Tensor, torch.Tensor]]
+
+#: A trajectory that missed by at most this many tolerances is a near miss: the first
+#: recovery round polishes it from where it stopped instead of restarting it.
+_NEAR = 10.0
+
 
 @dataclass(frozen=True)
 class ViaPoints:
@@ -232,14 +239,16 @@ def finetune_decoder(
 
     The first run optimises every trajectory's copy together (Adam, ``steps`` steps, the
     exact loss). A trajectory converged when every via-point and its end lie within
-    ``config.finetune_tolerance``. Each of up to ``config.finetune_restarts`` recovery
-    rounds restarts the ones that did not from the untuned layers: ``steps // 2`` steps on
-    the loss with the via term smoothed (temperature ``r * config.finetune_smoothing`` in
-    round ``r``: a soft minimum over the samples gives every nearby sample a gradient, so a
-    via-point whose nearest point is the fixed start still pulls), then ``(r + 1) * steps``
-    steps on the exact loss (a longer decay of the learning rate for the slow ones) and
-    ``steps`` more from there at a tenth of the learning rate. A round's result replaces
-    the previous one where it brings the via-points closer.
+    ``config.finetune_tolerance``. Up to ``config.finetune_restarts`` recovery rounds
+    follow for the ones that did not. In the first, a near miss (via-points within 10
+    tolerances: a slow convergence) is polished from where it stopped, ``steps`` steps at a
+    tenth of the learning rate. Every other miss is restarted from the untuned layers:
+    ``steps // 2`` steps on the loss with the via term smoothed (temperature
+    ``r * config.finetune_smoothing`` in round ``r``: a soft minimum over the samples gives
+    every nearby sample a gradient, so a via-point whose nearest point is the fixed start
+    still pulls), then ``(r + 1) * steps`` steps on the exact loss and ``steps`` more at a
+    tenth of the learning rate. A round's result replaces the previous one where it brings
+    the via-points closer.
 
     Parameters
     ----------
@@ -265,9 +274,10 @@ def finetune_decoder(
     frozen = config.finetune_frozen
     features = decoder.features(z, tasks, frozen)
     frame = to_trajectory.frame(start, goal)
+    lr = config.finetune_lr
 
-    def tune(rows: torch.Tensor, round_: int) -> tuple[torch.Tensor, torch.Tensor]:
-        layers = decoder.layer_copies(len(rows), frozen)
+    def tune(rows: torch.Tensor, layers: Layers, round_: int) -> tuple[torch.Tensor, torch.Tensor]:
+        # round_ 0: the first run; -1: the polish of a near miss; r > 0: a restart in round r.
         part_frame = (frame[0][rows], frame[1][rows])
         part_via = via.select(rows)
 
@@ -284,30 +294,44 @@ def finetune_decoder(
         parameters = [p for pair in layers for p in pair]
         if round_ > 0:
             smoothing = round_ * config.finetune_smoothing
-            minimise(parameters, objective(smoothing), max(1, steps // 2), config.finetune_lr)
-        minimise(parameters, objective(0.0), (round_ + 1) * steps, config.finetune_lr)
-        if round_ > 0:
-            minimise(parameters, objective(0.0), steps, 0.1 * config.finetune_lr)
+            minimise(parameters, objective(smoothing), max(1, steps // 2), lr)
+        if round_ >= 0:
+            minimise(parameters, objective(0.0), (round_ + 1) * steps, lr)
+        if round_ != 0:
+            minimise(parameters, objective(0.0), steps, 0.1 * lr)
         with torch.no_grad():
             y = positions()
         return y, part_via.distance(y)
 
     everyone = torch.arange(len(z))
-    y, distance = tune(everyone, 0)
+    first = decoder.layer_copies(len(z), frozen)
+    y, distance = tune(everyone, first, 0)
     restarts = torch.zeros(len(z), dtype=torch.int64)
     tolerance = config.finetune_tolerance
     for round_ in range(1, config.finetune_restarts + 1):
         missed = ~_converged(y, goal, distance, tolerance)
         if not missed.any():
             break
-        rows = everyone[missed]
-        y_new, distance_new = tune(rows, round_)
-        better = distance_new.amax(1) < distance[rows].amax(1)
-        y[rows[better]], distance[rows[better]] = y_new[better], distance_new[better]
-        restarts[rows] = round_
+        near = missed & (distance.amax(1) <= _NEAR * tolerance) & (restarts == 0)
+        for rows, layers, kind in (
+            (everyone[near], _select(first, near), -1),
+            (everyone[missed & ~near], None, round_),
+        ):
+            if len(rows) == 0:
+                continue
+            layers = decoder.layer_copies(len(rows), frozen) if layers is None else layers
+            y_new, distance_new = tune(rows, layers, kind)
+            better = distance_new.amax(1) < distance[rows].amax(1)
+            y[rows[better]], distance[rows[better]] = y_new[better], distance_new[better]
+            restarts[rows] = round_
     with torch.no_grad():
         loss = finetune_loss(y, initial, goal, via, config.finetune_weights)
     return FinetuneOutcome(y, loss, distance, _converged(y, goal, distance, tolerance), restarts)
+
+
+def _select(layers: Layers, rows: torch.Tensor) -> Layers:
+    """Trainable copies of the per-trajectory ``layers`` of some trajectories ``rows``."""
+    return [tuple(p[rows].detach().clone().requires_grad_(True) for p in pair) for pair in layers]
 
 
 def _converged(
