@@ -4,8 +4,9 @@ The README table lies between the markers ``<!-- results-table:start -->`` and
 ``<!-- results-table:end -->``; its rows are the CVAE-DMP rows of ``results/<name>.json``
 (the ``cvae-dmp evaluate --json`` layout) for each data set of :data:`DATASETS`. In
 docs/results.md, ``results/<name>.md`` (every method; and ``scaling``) is copied between
-``<!-- report:<name>:start -->`` and ``<!-- report:<name>:end -->``. So neither can drift
-from the reports. ``--check`` only compares and exits with status 1 where a file differs.
+``<!-- report:<name>:start -->`` and ``<!-- report:<name>:end -->``, and the tables of
+the bench reports of :data:`BENCHES` likewise. So neither can drift from the reports.
+``--check`` only compares and exits with status 1 where a file differs.
 
 Usage: ``python scripts/results_table.py [--check]`` from the repository root.
 """
@@ -27,6 +28,10 @@ DATASETS: tuple[tuple[str, str], ...] = (
     ("smnist_all", "MNIST strokes, 0-9"),
     ("author", "authors' one demo"),
 )
+
+#: Bench reports (``benches/results/<name>.md``, without their title) copied into
+#: docs/results.md between ``<!-- bench:<name>:start -->`` and its end marker.
+BENCHES: tuple[str, ...] = ("finetune_recovery", "spread_ratio")
 
 #: Column header and metric key (with its format), in table order.
 COLUMNS: tuple[tuple[str, str, str], ...] = (
@@ -92,6 +97,9 @@ def main(argv: list[str] | None = None) -> int:
     text = docs.read_text()
     for stem in (*(stem for stem, _ in DATASETS), "scaling"):
         text = _replace(text, f"report:{stem}", (results / f"{stem}.md").read_text())
+    for stem in BENCHES:
+        bench = (ROOT / "benches" / "results" / f"{stem}.md").read_text()
+        text = _replace(text, f"bench:{stem}", bench.split("\n", 2)[2])
     wanted[docs] = text
     differ = [path for path, content in wanted.items() if path.read_text() != content]
     if args.check:
