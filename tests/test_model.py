@@ -293,3 +293,23 @@ def test_augment(data: Dataset) -> None:
         config,
     )
     np.testing.assert_allclose(plain, fitted, atol=1e-12)
+
+
+def test_augment_follows_the_demos_variety(data: Dataset) -> None:
+    config = DMPConfig()
+    demo = data.of_task("1")[:1]
+    bend = 1e-4 * np.sin(np.pi * np.linspace(0.0, 1.0, 100))[:, None]
+    near = np.concatenate((demo, demo + bend, demo - bend))
+
+    def deviation(demos: np.ndarray, **spread: object) -> float:
+        draw = lambda k: augment(demos, config, 4, k, np.random.default_rng(0), **spread)[0]  # noqa: E731
+        return float(np.abs(draw(0.1) - draw(0.0)).max())
+
+    # Near-identical demos: samples as close to their demo as the demos to each other.
+    scaled = deviation(near, labels=np.zeros(3, dtype=np.int64), spread=0.5)
+    assert scaled < 1e-3 < deviation(near)
+    # One demo has no variety to follow: it keeps k.
+    one = deviation(demo, labels=np.zeros(1, dtype=np.int64), spread=0.5)
+    assert one == pytest.approx(deviation(demo), rel=1e-9)
+    with pytest.raises(ValueError, match="labels"):
+        augment(near, config, 2, 0.1, spread=0.5)

@@ -81,10 +81,13 @@ def figure_augmentation(
 ) -> Path:
     """Demonstrations (black) and samples of the model's augmentation (colour), per task.
 
+    The augmentation is the model's: with ``augment_spread``, scaled to the variety of all
+    demonstrations of the task (of which the first ``n_demos`` are drawn).
+
     Parameters
     ----------
     model : CVAEDMP
-        A trained model (its DMP and ``augment_k``).
+        A trained model (its DMP, ``augment_k`` and ``augment_spread``).
     dataset : Dataset
         The demonstrations, ``(B, L, 2)``.
     path : str or os.PathLike
@@ -97,15 +100,21 @@ def figure_augmentation(
     Path
     """
     rng = np.random.default_rng(seed)
+    cfg = model.config
+    scaled = "" if cfg.augment_spread is None else ", k scaled to the demos' spread"
     fig, axes = _panels(
-        len(dataset.task_names), f"Augmentation: w (1 + {model.config.augment_k} eps)"
+        len(dataset.task_names), f"Augmentation: w (1 + k eps), k = {cfg.augment_k}{scaled}"
     )
     for ax, task in zip(axes, dataset.task_names, strict=True):
-        demos = dataset.of_task(task)[:n_demos]
-        samples, source = augment(demos, model.dmp, n_samples, model.config.augment_k, rng)
+        demos = dataset.of_task(task)
+        labels = np.zeros(len(demos), dtype=np.int64)
+        samples, source = augment(
+            demos, model.dmp, n_samples, cfg.augment_k, rng, labels, cfg.augment_spread
+        )
         for y, i in zip(samples, source, strict=True):
-            ax.plot(*y.T, color=f"C{i}", lw=0.7, alpha=0.6)
-        for y in demos:
+            if i < n_demos:
+                ax.plot(*y.T, color=f"C{i}", lw=0.7, alpha=0.6)
+        for y in demos[:n_demos]:
             ax.plot(*y.T, color="black", lw=1.6)
         _style(ax, f"task {task}")
     return _save(fig, path)

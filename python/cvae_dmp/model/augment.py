@@ -64,11 +64,11 @@ def augment(
     labels : ndarray of int, shape (B,), optional
         The task of each demonstration; needed with ``spread``.
     spread : float, optional
-        Scale ``k`` per task instead: the samples of a task with two or more
-        demonstrations deviate from their demonstration by ``spread`` times the task's
-        :func:`canonical_spread` (RMS, in the canonical frame), so near-identical
-        demonstrations give near-identical samples; a task with one demonstration (or
-        identical ones) keeps ``k``.
+        Shrink ``k`` per task to the demonstrations' variety: the samples of a task with two
+        or more demonstrations deviate from their demonstration by at most ``spread`` times
+        the task's :func:`canonical_spread` (RMS, in the canonical frame), and by no more
+        than ``k`` gives; near-identical demonstrations then give near-identical samples. A
+        task with one demonstration (or identical ones) keeps ``k``.
 
     Returns
     -------
@@ -112,5 +112,5 @@ def augment(
             if variety > 0:
                 rows = np.isin(source, members)
                 unit_spread = _canonical_rms(deviation[rows], centre[rows], config)
-                scale[members] = spread * variety / unit_spread
+                scale[members] = min(k, spread * variety / unit_spread)
     return centre + scale[source][:, None, None] * deviation, source

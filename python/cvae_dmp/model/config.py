@@ -41,9 +41,10 @@ class ModelConfig:
         Relative weight noise ``k`` of the augmentation ``w (1 + k eps)`` (with
         ``augment_spread``: of the tasks with a single demonstration only).
     augment_spread : float or None
-        Scale the augmentation per task to the demonstrations' own variety: the samples
-        of a task deviate from their demonstration by this fraction of the task's RMS
-        spread (see :func:`cvae_dmp.model.augment`); None for the paper's fixed ``k``.
+        Shrink the augmentation per task to the demonstrations' own variety: the samples
+        of a task deviate from their demonstration by at most this fraction of the task's
+        RMS spread, and never by more than ``augment_k`` gives (see
+        :func:`cvae_dmp.model.augment`); None for the paper's fixed ``k``.
     calibrate_prior : bool
         After training, shrink the prior's ``z`` per task (never widen it) so that the
         generated trajectories vary at most as much as the task's demonstrations (tasks
