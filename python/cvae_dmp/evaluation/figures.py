@@ -101,7 +101,7 @@ def figure_augmentation(
     """
     rng = np.random.default_rng(seed)
     cfg = model.config
-    scaled = "" if cfg.augment_spread is None else ", k scaled to the demos' spread"
+    scaled = "" if cfg.augment_spread is None else ", shrunk to the demos' spread"
     fig, axes = _panels(
         len(dataset.task_names), f"Augmentation: w (1 + k eps), k = {cfg.augment_k}{scaled}"
     )
