@@ -12,11 +12,10 @@ from cvae_dmp import (
     fit_weights,
     forcing,
     rollout,
-    via_point_distance,
 )
 from cvae_dmp.data import UnknownTaskError
 from cvae_dmp.evaluation import spread_ratio
-from cvae_dmp.model import ModelConfig, ModelFileError, augment
+from cvae_dmp.model import ModelConfig, ModelFileError, Trajectories, augment
 from cvae_dmp.model.io import FORMAT, save_model
 
 SMALL = ModelConfig(epochs=80, batch_size=64, augment_per_demo=10, finetune_steps=60)
@@ -82,14 +81,15 @@ def test_gradient_flows_through_the_rust_adjoint(model: CVAEDMP) -> None:
     tasks = torch.tensor([0, 1])
     start = torch.tensor(np.array([START, START]))
     goal = torch.tensor(np.array([GOAL, GOAL + 0.1]))
-    frame = model.frame(start, goal)
+    to_trajectory = model.trajectory_map
+    frame = to_trajectory.frame(start, goal)
     with torch.no_grad():
-        force = model._decode(torch.zeros(2, SMALL.latent_dim), tasks)
+        force = model.force_decoder(torch.zeros(2, SMALL.latent_dim), tasks)
     force.requires_grad_(True)
     target = torch.tensor([[0.3, 0.4]], dtype=torch.float64)
 
     def loss(f: torch.Tensor) -> torch.Tensor:
-        y = model.trajectory(f, tasks, start, frame)
+        y = to_trajectory(f, tasks, start, frame)
         return (y[:, 40:60] - target).square().sum()
 
     loss(force).backward()
@@ -106,15 +106,17 @@ def test_gradient_flows_through_the_rust_adjoint(model: CVAEDMP) -> None:
 
 
 def test_finetune_trainable_layer_gets_gradients(model: CVAEDMP) -> None:
-    decoder = model.network.decoder
-    weight = decoder.layers[-1].weight.detach().clone().requires_grad_(True)
+    decoder, to_trajectory = model.force_decoder, model.trajectory_map
     tasks = torch.tensor([1])
     start, goal = torch.tensor(START[None]), torch.tensor(GOAL[None])
+    h = decoder.features(torch.zeros(1, SMALL.latent_dim), tasks, 2)
+    layers = decoder.layer_copies(1, 2)
     with torch.no_grad():
-        h = decoder.features(torch.zeros(1, SMALL.latent_dim), model.network.condition(tasks), 2)
-    out = (h @ weight.T + decoder.layers[-1].bias).reshape(1, *decoder.shape)
-    y = model.trajectory(model.denormalise(out), tasks, start, model.frame(start, goal))
+        plain = model.force_decoder(torch.zeros(1, SMALL.latent_dim), tasks)
+    torch.testing.assert_close(decoder.head(h, layers), plain, rtol=1e-6, atol=1e-6)
+    y = to_trajectory(decoder.head(h, layers), tasks, start, to_trajectory.frame(start, goal))
     torch.nn.functional.mse_loss(y[:, 50], torch.tensor([[0.2, 0.5]])).backward()
+    weight = layers[0][0]
     assert torch.isfinite(weight.grad).all() and weight.grad.abs().max() > 0
 
 
@@ -135,18 +137,53 @@ def test_finetune_reaches_via_point(model: CVAEDMP) -> None:
 def test_finetune_steps_override(model: CVAEDMP) -> None:
     untuned = model.generate("2", START, GOAL)
     via = untuned.positions[:, 50][:, None] + np.array([-0.3, 0.1])
-    initial = via_point_distance(untuned.positions, via).max()
-    one = model.finetune(untuned, via_points=via, steps=1).via_distance.max()
-    longer = model.finetune(untuned, via_points=via, steps=4 * SMALL.finetune_steps).via_distance
-    default = model.finetune(untuned, via_points=via).via_distance
-    # One Adam step moves the trajectory by about the learning rate, far from the via-point;
-    # the default and four times as many steps both converge (which of the two ends closer
-    # is left to rounding, and so is any order of step counts: the schedule spans the run).
-    assert 0.1 * initial < one < initial
-    assert max(default.max(), longer.max()) < 0.1 * one
+    # The default and four times as many steps both converge; which of the two ends
+    # closer is left to rounding.
+    for steps in (None, 4 * SMALL.finetune_steps):
+        result = model.finetune(untuned, via_points=via, steps=steps)
+        assert result.converged.all()
+        assert result.via_distance.max() <= model.config.finetune_tolerance
     for bad in (0, -1, 2.5, True):
         with pytest.raises(ValueError, match="steps"):
             model.finetune(untuned, via_points=via, steps=bad)
+
+
+def test_finetune_meets_the_targets_whatever_the_rounding(model: CVAEDMP) -> None:
+    # Rounding differs between CPUs; a latent moved by 1e-6 stands for it. Every trajectory
+    # of every version must still pass its via-point, end on its goal and keep its shape.
+    goals = GOAL + 0.3 * np.random.default_rng(3).standard_normal((12, 2))
+    rng = np.random.default_rng(4)
+    for task in ("1", "2"):
+        untuned = model.generate(task, START, goals)
+        via = untuned.positions[:, 50][:, None] + np.array([-0.2, 0.0])
+        for bump in (0.0, 1e-6, -1e-6):
+            latents = untuned.latents + bump * rng.standard_normal(untuned.latents.shape)
+            moved = Trajectories(
+                untuned.positions, latents, untuned.tasks, untuned.start, untuned.goal
+            )
+            result = model.finetune(moved, via_points=via)
+            tuned = result.trajectories.positions
+            assert result.converged.all(), result.via_distance[~result.converged]
+            assert result.via_distance.max() <= 0.002
+            assert np.linalg.norm(tuned[:, -1] - goals, axis=1).max() <= 1e-6
+            assert np.linalg.norm(tuned - untuned.positions, axis=2).mean() <= 0.02
+
+
+def test_finetune_says_which_trajectories_miss(model: CVAEDMP) -> None:
+    untuned = model.generate("1", START, GOAL, n=3)
+    mid = untuned.positions[:, 50]
+    # The third trajectory must be at two places 0.2 apart at the same time: no fine-tune
+    # can meet both within the tolerance; the first two have reachable via-points.
+    shift = np.array([-0.1, 0.0])
+    points = np.stack((mid + shift, mid + shift), 1)
+    points[2, 1] -= 2 * shift
+    result = model.finetune(untuned, via_points=points, via_times=[0.5, 0.5])
+    tolerance = model.config.finetune_tolerance
+    np.testing.assert_array_equal(result.converged, [True, True, False])
+    assert result.via_distance[:2].max() <= tolerance
+    assert result.via_distance[2].max() >= 0.09
+    assert result.restarts[2] == model.config.finetune_restarts
+    assert np.isfinite(result.trajectories.positions).all()
 
 
 def test_finetune_several_via_points_with_times(model: CVAEDMP) -> None:
@@ -263,3 +300,23 @@ def test_augment(data: Dataset) -> None:
         config,
     )
     np.testing.assert_allclose(plain, fitted, atol=1e-12)
+
+
+def test_augment_follows_the_demos_variety(data: Dataset) -> None:
+    config = DMPConfig()
+    demo = data.of_task("1")[:1]
+    bend = 1e-4 * np.sin(np.pi * np.linspace(0.0, 1.0, 100))[:, None]
+    near = np.concatenate((demo, demo + bend, demo - bend))
+
+    def deviation(demos: np.ndarray, **spread: object) -> float:
+        draw = lambda k: augment(demos, config, 4, k, np.random.default_rng(0), **spread)[0]  # noqa: E731
+        return float(np.abs(draw(0.1) - draw(0.0)).max())
+
+    # Near-identical demos: samples as close to their demo as the demos to each other.
+    scaled = deviation(near, labels=np.zeros(3, dtype=np.int64), spread=0.5)
+    assert scaled < 1e-3 < deviation(near)
+    # One demo has no variety to follow: it keeps k.
+    one = deviation(demo, labels=np.zeros(1, dtype=np.int64), spread=0.5)
+    assert one == pytest.approx(deviation(demo), rel=1e-9)
+    with pytest.raises(ValueError, match="labels"):
+        augment(near, config, 2, 0.1, spread=0.5)

@@ -25,12 +25,14 @@ from cvae_dmp.data import Dataset, UnknownTaskError
 from cvae_dmp.dynamics import DMPConfig, fit_weights, forcing, rollout
 from cvae_dmp.model import CVAEDMP, ModelConfig, Trajectories
 from cvae_dmp.model.finetune import ViaPoints, finetune_loss, minimise
+from cvae_dmp.model.parts import Frame, TrajectoryMap
 
 __all__ = [
     "BASELINES",
     "Baseline",
     "PointsCVAE",
     "PointsCVAEBaseline",
+    "PointsToTrajectory",
     "ProMPBaseline",
     "SingleDemoDMP",
     "make_baselines",
@@ -109,18 +111,27 @@ class PointsCVAE(CVAEDMP):
         """The canonical positions themselves, shape (B, L, d)."""
         return canonical
 
-    def trajectory(
-        self,
-        force: torch.Tensor,
-        tasks: torch.Tensor,
-        start: torch.Tensor,
-        frame: tuple[torch.Tensor, torch.Tensor],
-    ) -> torch.Tensor:
-        """World trajectories ``y0 + S p`` of canonical points ``p`` ``(n, L, d)``.
+    @property
+    def trajectory_map(self) -> TrajectoryMap:
+        """Canonical points to world trajectories, ``y0 + S p``."""
+        self._require_fitted()
+        return PointsToTrajectory(self.dmp)
 
-        ``tasks`` is unused (no per-task scale); the signature is CVAEDMP's.
-        """
-        return start[:, None] + torch.einsum("nij,nlj->nli", frame[1], force)
+
+class PointsToTrajectory(TrajectoryMap):
+    """World trajectories ``y0 + S p`` of canonical points ``p`` (no dynamical system).
+
+    Parameters
+    ----------
+    dmp : DMPConfig
+        Its ``scaling`` sets the frame ``S``.
+    """
+
+    def __call__(
+        self, out: torch.Tensor, tasks: torch.Tensor, start: torch.Tensor, frame: Frame
+    ) -> torch.Tensor:
+        """``y0 + S p`` for the points ``out`` ``(n, L, d)``; ``tasks`` is unused."""
+        return start[:, None] + torch.einsum("nij,nlj->nli", frame[1], out)
 
 
 class PointsCVAEBaseline(Baseline):
@@ -170,7 +181,7 @@ class SingleDemoDMP(Baseline):
     ----------
     dmp : DMPConfig, optional
         The dynamical system; ``DMPConfig(n_dims=d, n_steps=L)`` of the data by default
-        (``"paper"`` scaling for ``d > 2``, as CVAEDMP).
+        (the default similarity frame, as CVAEDMP).
     config : ModelConfig, optional
         Its ``finetune_weights``, ``finetune_steps`` and ``finetune_lr`` set the fine-tune;
         the learning rate is relative to the RMS of each trajectory's weights.
@@ -186,8 +197,7 @@ class SingleDemoDMP(Baseline):
 
     def fit(self, dataset: Dataset) -> SingleDemoDMP:
         if self.dmp is None:
-            scaling = "similarity" if dataset.n_dims <= 2 else "paper"
-            self.dmp = DMPConfig(n_dims=dataset.n_dims, n_steps=dataset.n_steps, scaling=scaling)
+            self.dmp = DMPConfig(n_dims=dataset.n_dims, n_steps=dataset.n_steps)
         first = {name: dataset.of_task(name)[:1] for name in dataset.task_names}
         self.weights = {name: fit_weights(demo, self.dmp)[0] for name, demo in first.items()}
         return self

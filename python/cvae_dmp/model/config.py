@@ -21,7 +21,9 @@ _INTEGERS = {
     "epochs": (1, 10**6),
     "batch_size": (1, 10**7),
     "augment_per_demo": (0, 10**6),
+    "max_steps": (1, 10**7),
     "finetune_steps": (1, MAX_FINETUNE_STEPS),
+    "finetune_restarts": (0, 100),
     "seed": (0, 2**63 - 1),
 }
 #: Integer sequences: their lengths and the range of each entry.
@@ -34,6 +36,8 @@ _REALS = {
     "kl_anneal": (0.0, False, 1.0),
     "augment_k": (0.0, False, math.inf),
     "finetune_lr": (0.0, True, math.inf),
+    "finetune_tolerance": (0.0, True, math.inf),
+    "finetune_smoothing": (0.0, True, math.inf),
 }
 
 
@@ -77,6 +81,10 @@ class ModelConfig:
         Decoder hidden widths (two: three fully connected layers in all).
     epochs, batch_size : int
         Adam epochs over the (augmented) training set, minibatch size.
+    max_steps : int
+        Budget of Adam steps: training stops after ``min(epochs * batches per epoch,
+        max_steps)`` steps (the learning rate and KL schedules span that many), so its cost
+        does not grow with the number of demonstrations past the budget.
     learning_rate, weight_decay : float
         Adam settings; the learning rate decays by cosine to 5% of its start.
     kl_weight : float
@@ -87,7 +95,18 @@ class ModelConfig:
     augment_per_demo : int
         Augmented samples per demonstration (0: train on the demonstrations only).
     augment_k : float
-        Relative weight noise ``k`` of the augmentation ``w (1 + k eps)``.
+        Relative weight noise ``k`` of the augmentation ``w (1 + k eps)`` (with
+        ``augment_spread``: of the tasks with a single demonstration only).
+    augment_spread : float or None
+        Shrink the augmentation per task to the demonstrations' own variety: the samples
+        of a task deviate from their demonstration by at most this fraction of the task's
+        RMS spread, and never by more than ``augment_k`` gives (see
+        :func:`cvae_dmp.model.augment`); None for the paper's fixed ``k``.
+    calibrate_prior : bool
+        After training, shrink the prior's ``z`` per task (never widen it) so that the
+        generated trajectories vary at most as much as the task's demonstrations (tasks
+        with two or more); near-identical demonstrations then give near-identical
+        trajectories.
     task_scale : bool
         Fit the paper's per-task, per-dimension force scale ``s`` (exactly, from two rollouts
         of the task's mean-latent force). Off by default: with a phase that fades, the
@@ -105,6 +124,14 @@ class ModelConfig:
         Adam steps of a fine-tune.
     finetune_lr : float
         Adam learning rate of a fine-tune (cosine decay to 1%).
+    finetune_tolerance : float
+        A fine-tuned trajectory converged when every via-point and its end lie within this
+        distance (normalised units); the others are recovered.
+    finetune_restarts : int
+        Recovery rounds for the trajectories that did not converge (0: none).
+    finetune_smoothing : float
+        Temperature of the smoothed via term in the first recovery round (round ``r``
+        uses ``r`` times it); see :func:`cvae_dmp.model.finetune.finetune_decoder`.
     max_via_distance : float
         A via-point farther than this from the untuned trajectory (normalised units) is out
         of reach; ``inf`` turns the check off.
@@ -127,18 +154,24 @@ class ModelConfig:
     decoder_hidden: tuple[int, ...] = (64, 128)
     epochs: int = 40
     batch_size: int = 512
+    max_steps: int = 400
     learning_rate: float = 3e-3
     weight_decay: float = 0.0
     kl_weight: float = 1.0
     kl_anneal: float = 0.3
     augment_per_demo: int = 25
     augment_k: float = 0.1
+    augment_spread: float | None = 0.5
+    calibrate_prior: bool = True
     task_scale: bool = False
     end_correction: bool = True
     finetune_weights: tuple[float, float, float] = (0.6, 0.2, 0.2)
     finetune_frozen: int = 2
     finetune_steps: int = 200
     finetune_lr: float = 1e-2
+    finetune_tolerance: float = 1e-3
+    finetune_restarts: int = 2
+    finetune_smoothing: float = 0.02
     max_via_distance: float = 0.5
     seed: int = 0
 
@@ -177,6 +210,11 @@ class ModelConfig:
                 raise ArgumentTypeError(
                     f"ModelConfig.{name} must be True or False, got {getattr(self, name)!r}"
                 )
+        if self.augment_spread is not None:
+            spread = _real("augment_spread", self.augment_spread)
+            if not spread >= 0 or not math.isfinite(spread):
+                raise ConfigError(f"ModelConfig.augment_spread must be None or >= 0, got {spread}")
+            object.__setattr__(self, "augment_spread", spread)
         frozen = _integer("finetune_frozen", self.finetune_frozen, (0, len(self.decoder_hidden)))
         object.__setattr__(self, "finetune_frozen", frozen)
 

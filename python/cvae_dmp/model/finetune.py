@@ -1,10 +1,10 @@
-"""Batched via-point fine-tune of the decoder's last layers (one copy per trajectory)."""
+"""Batched via-point fine-tune of the decoder's last layers (one copy per trajectory), with
+recovery of the trajectories that did not converge."""
 
 from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
 
 import numpy as np
 import torch
@@ -12,11 +12,17 @@ import torch
 from cvae_dmp.data.loaders import real_array
 from cvae_dmp.dynamics import DMPConfig, via_point_distance
 from cvae_dmp.errors import NonFiniteError, OutOfRangeError, ShapeError
+from cvae_dmp.model.config import ModelConfig
+from cvae_dmp.model.parts import ForceDecoder, TrajectoryMap
 
-if TYPE_CHECKING:
-    from cvae_dmp.model.cvae_dmp import CVAEDMP
+__all__ = ["FinetuneOutcome", "ViaPoints", "finetune_decoder", "finetune_loss", "minimise"]
 
-__all__ = ["ViaPoints", "finetune_decoder", "finetune_loss", "minimise"]
+#: Per-trajectory weights ``(n, out, in)`` and biases ``(n, out)`` of the tuned layers.
+Layers = list[tuple[torch.Tensor, torch.Tensor]]
+
+#: A trajectory that missed by at most this many tolerances is a near miss: the first
+#: recovery round polishes it from where it stopped instead of restarting it.
+_NEAR = 10.0
 
 
 @dataclass(frozen=True)
@@ -99,6 +105,31 @@ class ViaPoints:
         at = (1.0 - frac) * take(low) + frac * take(low + 1)
         return _norm(at - self.points)
 
+    def smoothed_distance(self, y: torch.Tensor, temperature: float) -> torch.Tensor:
+        """A smooth stand-in for :meth:`distance`, shape (n, M).
+
+        Without times, the soft minimum ``-T log sum_k exp(-|y_k - p| / T)`` over the
+        samples ``k`` (an upper bound of the distance to the samples, off by at most
+        ``T log L``): every sample near the via-point gets a gradient, not only the nearest
+        one, which may be the fixed start. With times, the Huber form of the distance
+        (quadratic within ``T`` of the via-point).
+
+        Parameters
+        ----------
+        y : torch.Tensor, shape (n, L, d)
+        temperature : float
+            ``T`` > 0, in the units of ``y``.
+        """
+        if self.times is None:
+            d = _norm(y[:, None] - self.points[:, :, None])
+            return -temperature * torch.logsumexp(-d / temperature, dim=2)
+        d = self.distance(y)
+        return torch.where(d < temperature, 0.5 * d.square() / temperature + 0.5 * temperature, d)
+
+    def select(self, rows: torch.Tensor) -> ViaPoints:
+        """The via-points of some trajectories ``rows`` (int64, shape (k,))."""
+        return ViaPoints(self.points[rows], None if self.times is None else self.times[rows])
+
 
 def _norm(v: torch.Tensor) -> torch.Tensor:
     """Euclidean norm over the last axis, with a finite gradient at 0."""
@@ -111,6 +142,7 @@ def finetune_loss(
     goal: torch.Tensor,
     via: ViaPoints,
     weights: Sequence[float],
+    smoothing: float = 0.0,
 ) -> torch.Tensor:
     """The fine-tune objective ``p1 shape + p2 end + p3 via`` of each trajectory.
 
@@ -124,6 +156,9 @@ def finetune_loss(
     via : ViaPoints
     weights : sequence of float
         ``(p1, p2, p3)``.
+    smoothing : float
+        0 for the exact via term, else the temperature of
+        :meth:`ViaPoints.smoothed_distance`.
 
     Returns
     -------
@@ -132,10 +167,11 @@ def finetune_loss(
         times ``p2``, plus the summed via-point distances times ``p3``.
     """
     p_shape, p_end, p_via = weights
+    distance = via.distance(y) if smoothing == 0 else via.smoothed_distance(y, smoothing)
     return (
         p_shape * _norm(y - initial).mean(1)
         + p_end * _norm(y[:, -1] - goal)
-        + p_via * via.distance(y).sum(1)
+        + p_via * distance.sum(1)
     )
 
 
@@ -166,8 +202,35 @@ def minimise(
         schedule.step()
 
 
+@dataclass(frozen=True)
+class FinetuneOutcome:
+    """What :func:`finetune_decoder` returns, per trajectory.
+
+    Attributes
+    ----------
+    positions : torch.Tensor, shape (n, L, d), float64
+        The fine-tuned trajectories.
+    loss : torch.Tensor, shape (n,)
+        Their final (exact) losses.
+    via_distance : torch.Tensor, shape (n, M)
+        Distances of the via-points to them.
+    converged : torch.Tensor of bool, shape (n,)
+        Every via-point and the end within the tolerance.
+    restarts : torch.Tensor of int64, shape (n,)
+        Recovery rounds each went through (0: the first run converged).
+    """
+
+    positions: torch.Tensor
+    loss: torch.Tensor
+    via_distance: torch.Tensor
+    converged: torch.Tensor
+    restarts: torch.Tensor
+
+
 def finetune_decoder(
-    model: CVAEDMP,
+    decoder: ForceDecoder,
+    to_trajectory: TrajectoryMap,
+    config: ModelConfig,
     z: torch.Tensor,
     tasks: torch.Tensor,
     start: torch.Tensor,
@@ -175,13 +238,30 @@ def finetune_decoder(
     initial: torch.Tensor,
     via: ViaPoints,
     steps: int,
-) -> tuple[torch.Tensor, torch.Tensor]:
-    """Tune per-trajectory copies of the decoder's last layers, all in one optimisation.
+) -> FinetuneOutcome:
+    """Tune per-trajectory copies of the decoder's last layers, then recover the misses.
+
+    The first run optimises every trajectory's copy together (Adam, ``steps`` steps, the
+    exact loss). A trajectory converged when every via-point and its end lie within
+    ``config.finetune_tolerance``. Up to ``config.finetune_restarts`` recovery rounds
+    follow for the ones that did not. In the first, a near miss (via-points within 10
+    tolerances: a slow convergence) is polished from where it stopped, ``steps`` steps at a
+    tenth of the learning rate. Every other miss is restarted from the untuned layers:
+    ``steps // 2`` steps on the loss with the via term smoothed (temperature
+    ``r * config.finetune_smoothing`` in round ``r``: a soft minimum over the samples gives
+    every nearby sample a gradient, so a via-point whose nearest point is the fixed start
+    still pulls), then ``(r + 1) * steps`` steps on the exact loss and ``steps`` more at a
+    tenth of the learning rate. A round's result replaces the previous one where it brings
+    the via-points closer.
 
     Parameters
     ----------
-    model : CVAEDMP
-        A trained model (its network is not changed).
+    decoder : ForceDecoder
+        The trained decoder (not changed).
+    to_trajectory : TrajectoryMap
+        Decoder outputs to world trajectories.
+    config : ModelConfig
+        Its ``finetune_*`` fields.
     z : torch.Tensor, shape (n, latent_dim)
     tasks : torch.Tensor of int64, shape (n,)
     start, goal : torch.Tensor, shape (n, d), float64
@@ -189,44 +269,77 @@ def finetune_decoder(
         The untuned trajectories (the shape reference).
     via : ViaPoints
     steps : int
-        Adam steps.
+        Adam steps of the first run.
 
     Returns
     -------
-    positions : torch.Tensor, shape (n, L, d), float64
-        The fine-tuned trajectories.
-    loss : torch.Tensor, shape (n,)
-        Their final losses.
+    FinetuneOutcome
     """
-    cfg = model.config
-    decoder = model.network.decoder
-    frozen = cfg.finetune_frozen
-    frame = model.frame(start, goal)
-    with torch.no_grad():
-        features = decoder.features(z.float(), model.network.condition(tasks), frozen)
-    layers = [
-        (
-            layer.weight.detach().expand(len(z), -1, -1).clone().requires_grad_(True),
-            layer.bias.detach().expand(len(z), -1).clone().requires_grad_(True),
-        )
-        for layer in decoder.layers[frozen:]
-    ]
+    frozen = config.finetune_frozen
+    features = decoder.features(z, tasks, frozen)
+    frame = to_trajectory.frame(start, goal)
+    lr = config.finetune_lr
 
-    def forward() -> tuple[torch.Tensor, torch.Tensor]:
-        h = features
-        for i, (weight, bias) in enumerate(layers):
-            h = torch.baddbmm(bias[:, :, None], weight, h[:, :, None])[:, :, 0]
-            h = torch.relu(h) if i < len(layers) - 1 else h
-        force = model.denormalise(h.reshape(-1, *decoder.shape))
-        y = model.trajectory(force, tasks, start, frame)
-        return y, finetune_loss(y, initial, goal, via, cfg.finetune_weights)
+    def tune(rows: torch.Tensor, layers: Layers, round_: int) -> tuple[torch.Tensor, torch.Tensor]:
+        # round_ 0: the first run; -1: the polish of a near miss; r > 0: a restart in round r.
+        part_frame = (frame[0][rows], frame[1][rows])
+        part_via = via.select(rows)
 
-    minimise(
-        [p for pair in layers for p in pair],
-        lambda: forward()[1],
-        steps,
-        cfg.finetune_lr,
-    )
+        def positions() -> torch.Tensor:
+            out = decoder.head(features[rows], layers)
+            return to_trajectory(out, tasks[rows], start[rows], part_frame)
+
+        def objective(temperature: float) -> Callable[[], torch.Tensor]:
+            weights = config.finetune_weights
+            return lambda: finetune_loss(
+                positions(), initial[rows], goal[rows], part_via, weights, temperature
+            )
+
+        parameters = [p for pair in layers for p in pair]
+        if round_ > 0:
+            smoothing = round_ * config.finetune_smoothing
+            minimise(parameters, objective(smoothing), max(1, steps // 2), lr)
+        if round_ >= 0:
+            minimise(parameters, objective(0.0), (round_ + 1) * steps, lr)
+        if round_ != 0:
+            minimise(parameters, objective(0.0), steps, 0.1 * lr)
+        with torch.no_grad():
+            y = positions()
+        return y, part_via.distance(y)
+
+    everyone = torch.arange(len(z))
+    first = decoder.layer_copies(len(z), frozen)
+    y, distance = tune(everyone, first, 0)
+    restarts = torch.zeros(len(z), dtype=torch.int64)
+    tolerance = config.finetune_tolerance
+    for round_ in range(1, config.finetune_restarts + 1):
+        missed = ~_converged(y, goal, distance, tolerance)
+        if not missed.any():
+            break
+        near = missed & (distance.amax(1) <= _NEAR * tolerance) & (restarts == 0)
+        for rows, layers, kind in (
+            (everyone[near], _select(first, near), -1),
+            (everyone[missed & ~near], None, round_),
+        ):
+            if len(rows) == 0:
+                continue
+            layers = decoder.layer_copies(len(rows), frozen) if layers is None else layers
+            y_new, distance_new = tune(rows, layers, kind)
+            better = distance_new.amax(1) < distance[rows].amax(1)
+            y[rows[better]], distance[rows[better]] = y_new[better], distance_new[better]
+            restarts[rows] = round_
     with torch.no_grad():
-        y, loss = forward()
-    return y, loss
+        loss = finetune_loss(y, initial, goal, via, config.finetune_weights)
+    return FinetuneOutcome(y, loss, distance, _converged(y, goal, distance, tolerance), restarts)
+
+
+def _select(layers: Layers, rows: torch.Tensor) -> Layers:
+    """Trainable copies of the per-trajectory ``layers`` of some trajectories ``rows``."""
+    return [tuple(p[rows].detach().clone().requires_grad_(True) for p in pair) for pair in layers]
+
+
+def _converged(
+    y: torch.Tensor, goal: torch.Tensor, distance: torch.Tensor, tolerance: float
+) -> torch.Tensor:
+    """Whether every via-point ``distance`` ``(n, M)`` and the end of ``y`` are within tolerance."""
+    return (distance.amax(1) <= tolerance) & (_norm(y[:, -1] - goal) <= tolerance)
