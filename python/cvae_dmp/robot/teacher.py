@@ -10,9 +10,11 @@ reach
     Straight to the goal, from above where the goal lies on an object (the height above the
     goal shrinks with the distance left in the plane).
 push
-    Above a point behind the cube on the cube-to-goal line, down to push height, then push
-    through the cube towards the goal, steering back onto the line; a pusher that drifted
-    off the line or got ahead of the cube lifts and starts again.
+    Above a start point behind the cube on the cube-to-goal line, clear of it, down to push
+    height there, then in to the cube and on along the line at a steady pace, at push
+    height all the way; a cube heading off the line is turned back by pushing it off
+    centre. A pusher that lost the cube waits while it slides; only then does it lift and
+    start again (a rare fallback).
 pick_place
     Above the cube with open fingers, down, close, lift, carry the cube to the goal (on the
     table or in the air) and hold it there; a cube that slipped out is picked again.
@@ -43,20 +45,30 @@ class Geometry:
         Moving to a point on or near an object the end effector stays ``funnel`` times the
         plane distance left, at most ``rise``, above it (so it does not hit the object).
     descent : float
-        Push: largest drop of the target per tick when going down to push height.
+        Push: largest drop of the target per tick when going down to push height (at the
+        start point, clear of the cube).
     contact : float
         Push: cube centre to end effector in contact (half the cube plus half the fingers).
     standoff : float
-        Push: extra distance behind the cube of the point where the push starts.
+        Push: extra distance behind the cube of the start point, where the hand goes down
+        (far enough that the fingers clear the cube).
     push_height : float
         Push: end-effector height over the cube centre while pushing.
+    push_speed : float
+        Push: how far along the cube-to-goal line the pusher is sent each tick, from where
+        it is (it moves in to the cube and pushes it at this pace).
     push_lead : float
-        Push: how far ahead of the contact point the pusher is sent each tick.
+        Push: the farthest the pusher's target runs ahead of the hand in the plane.
     steer : float
-        Push: the pusher's lateral offset from the cube-to-goal line is sent this much
-        farther out (the cube, pushed off centre, turns back towards the line).
+        Push: the pusher's target offset from the cube-to-goal line per unit sine of the
+        angle by which the cube heads off it, on the other side (the cube, pushed off
+        centre, turns back towards the line).
     off_line : float
-        Push: lateral distance from the line (or lead over the cube) that restarts the push.
+        Push: lateral distance from the line (or lead over the cube) at which the pusher has
+        lost the cube: it waits at push height while the cube slides, then starts again.
+    still : float
+        Push: the cube counts as sliding while it moves more than this per tick (its
+        heading is the direction of that move).
     base, reach : float
         The robot base in the plane and the plane distance from it up to which the hand,
         pointing down, reaches push height; the push start is moved within it.
@@ -76,14 +88,16 @@ class Geometry:
     rise: float = 0.1
     descent: float = 0.03
     contact: float = 0.035
-    standoff: float = 0.015
+    standoff: float = 0.035
     push_height: float = 0.01
-    push_lead: float = 0.02
-    steer: float = 0.75
-    off_line: float = 0.02
+    push_speed: float = 0.02
+    push_lead: float = 0.03
+    steer: float = 0.015
+    off_line: float = 0.03
     base: tuple[float, float] = (-0.6, 0.0)
     reach: float = 0.79
     aligned: float = 0.01
+    still: float = 0.002
     lift: float = 0.04
     grasp_ticks: int = 2
     lost: float = 0.03
@@ -106,42 +120,59 @@ def _reach(geometry: Geometry) -> Policy:
 
 
 def _push(geometry: Geometry) -> Policy:
-    phase = "above"
+    phase, last, carrot = "above", None, np.zeros(2)
 
     def policy(entries: dict[str, np.ndarray]) -> tuple[np.ndarray, float]:
-        nonlocal phase
+        nonlocal phase, last, carrot
         ee, cube, goal = entries["ee"], entries["object"], entries["goal"]
-        line = goal[:2] - cube[:2]
-        direction = line / max(float(np.linalg.norm(line)), 1e-9)
-        normal = np.array([-direction[1], direction[0]])
-        behind = _within_reach(
+        velocity = np.zeros(2) if last is None else cube[:2] - last[:2]  # per tick
+        last = cube
+        sliding = float(np.linalg.norm(velocity)) > geometry.still
+        direction, normal = _line(cube, goal)
+        start = _within_reach(
             cube[:2] - (geometry.contact + geometry.standoff) * direction, geometry
         )
         offset = ee[:2] - cube[:2]
         along, lateral = float(offset @ direction), float(offset @ normal)
         low = cube[2] + geometry.push_height
         high = cube[2] + geometry.hover
-        if phase == "push" and (
-            abs(lateral) > geometry.off_line or along > -geometry.contact + geometry.off_line
-        ):
+        lost = abs(lateral) > geometry.off_line or along > -geometry.contact + geometry.off_line
+        if phase == "push" and lost:
+            if sliding:
+                return np.append(ee[:2], low), 0.0  # wait at push height while it slides
             phase = "lift"
         if phase == "lift":
             if ee[2] > high - geometry.aligned:
                 phase = "above"
             return np.append(ee[:2], high), 0.0
         if phase == "above":
-            if np.linalg.norm(ee[:2] - behind) < geometry.aligned:
+            if np.linalg.norm(ee[:2] - start) < geometry.aligned:
                 phase = "down"
-            return np.append(behind, high + _funnel(ee, behind, geometry)), 0.0
+            return np.append(start, high + _funnel(ee, start, geometry)), 0.0
         if phase == "down":
             if ee[2] < low + geometry.aligned:
-                phase = "push"
-            return np.append(behind, max(low, ee[2] - geometry.descent)), 0.0
-        # pushing off centre on the side the cube drifted to turns it back onto the line
-        ahead = cube[:2] + (geometry.push_lead - geometry.contact) * direction
-        return np.append(ahead + geometry.steer * lateral * normal, low), 0.0
+                phase, carrot = "push", start.copy()
+            return np.append(start, max(low, ee[2] - geometry.descent)), 0.0
+        # The target moves in at push height and on along the line at a steady pace (kept
+        # near the hand). Beside the line it goes to the side opposite the one the cube
+        # heads off to: pushed off centre, the cube turns back towards the line.
+        heading = velocity / np.linalg.norm(velocity) if sliding else direction
+        drift = float(heading[0] * direction[1] - heading[1] * direction[0])
+        side = -geometry.steer * drift - float((carrot - cube[:2]) @ normal)
+        side = float(np.clip(side, -geometry.push_speed / 2, geometry.push_speed / 2))
+        carrot = carrot + geometry.push_speed * direction + side * normal
+        lead = carrot - ee[:2]
+        carrot = ee[:2] + lead / max(float(np.linalg.norm(lead)) / geometry.push_lead, 1.0)
+        return np.append(carrot, low), 0.0
 
     return policy
+
+
+def _line(cube: np.ndarray, goal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The unit vector (2,) from ``cube`` to ``goal`` in the plane, and its left normal."""
+    line = goal[:2] - cube[:2]
+    direction = line / max(float(np.linalg.norm(line)), 1e-9)
+    return direction, np.array([-direction[1], direction[0]])
 
 
 def _within_reach(xy: np.ndarray, geometry: Geometry) -> np.ndarray:
