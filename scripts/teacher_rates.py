@@ -59,7 +59,8 @@ def rates(env_name: str, seed: int, episodes: int) -> dict:
         if not success:
             failed.append(episode_seed)
         elif task == "push":
-            clean.append(clean_push(np.array(hands), np.array(cubes), Geometry()))
+            # an episode that succeeds at reset shows no cube and counts as clean
+            clean.append(not cubes or clean_push(np.array(hands), np.array(cubes), Geometry()))
     record = {
         "env": env_name,
         "seeds": f"{seed}-{seed + episodes - 1}",
