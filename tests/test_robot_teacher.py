@@ -6,7 +6,7 @@ import gymnasium
 import numpy as np
 import pytest
 from cvae_dmp.cli import load_dataset, main
-from cvae_dmp.robot.adapters import ENTRIES, ENV_NAMES, displacement, resolve
+from cvae_dmp.robot.adapters import ENTRIES, ENV_NAMES, MT10_TASKS, displacement, resolve
 from cvae_dmp.robot.demos import record, record_many, run_episode
 from cvae_dmp.robot.envs import ACTION_SCALE, CUBE_MASS, ENV_IDS, MAX_STEPS
 from cvae_dmp.robot.skills import split_strokes
@@ -17,6 +17,8 @@ pytest.importorskip("panda_gym")
 #: Seeds of the tests: neither the tuning seeds (>= 10000), nor the reported (0-99), nor
 #: the demo seeds (5000+).
 SEEDS = (20000, 20001)
+#: The env names of our scenes and panda-gym's (Meta-World's: tests/test_robot_metaworld.py).
+PYBULLET_ENVS = ("reach", "push", "pick_place", "panda-reach", "panda-push", "panda-pick-place")
 
 
 def _ee(env: gymnasium.Env) -> np.ndarray:
@@ -28,15 +30,16 @@ def _ee(env: gymnasium.Env) -> np.ndarray:
 
 
 def test_resolve_names_families_and_rejects_unknown():
-    assert ENV_NAMES == (
+    assert (
         "reach",
         "push",
         "pick_place",
         "panda-reach",
         "panda-push",
         "panda-pick-place",
-    )
-    for name in ENV_NAMES:
+        *MT10_TASKS,
+    ) == ENV_NAMES
+    for name in PYBULLET_ENVS:
         adapter, task = resolve(name)
         assert adapter.tasks() == ("reach", "push", "pick_place")
         assert task in adapter.tasks()
@@ -125,7 +128,7 @@ def test_an_episode_does_not_depend_on_the_episodes_before(name):
     np.testing.assert_array_equal(after, alone)
 
 
-@pytest.mark.parametrize("name", ENV_NAMES)
+@pytest.mark.parametrize("name", PYBULLET_ENVS)
 def test_the_teacher_succeeds(name):
     adapter, task = resolve(name)
     for seed in SEEDS:

@@ -102,7 +102,7 @@ def add_demos_parser(subparsers: argparse._SubParsersAction) -> None:
         From ``ArgumentParser.add_subparsers()``; the parser's ``run`` default is
         :func:`run_demos`.
     """
-    from cvae_dmp.robot.adapters import ENV_NAMES
+    from cvae_dmp.robot.adapters import ENV_NAMES, GROUPS
     from cvae_dmp.robot.demos import DEFAULT_PER_TASK
 
     parser = subparsers.add_parser(
@@ -116,7 +116,7 @@ def add_demos_parser(subparsers: argparse._SubParsersAction) -> None:
         "--env",
         action="append",
         required=True,
-        help=f"environment (repeat for several): {', '.join(ENV_NAMES)}",
+        help=f"environment (repeat for several): {', '.join((*ENV_NAMES, *GROUPS))}",
     )
     parser.add_argument(
         "--per-task",
@@ -136,21 +136,20 @@ def run_demos(args: argparse.Namespace) -> None:
     Raises
     ------
     ValueError
-        For an unknown env name, two envs of one task, an ``--out`` without ``.npz`` or
+        For an unknown env or group name, two envs of one task, an ``--out`` without ``.npz`` or
         when no episode succeeds (nothing is written).
     """
-    from cvae_dmp.robot.adapters import resolve
+    from cvae_dmp.robot.adapters import expand
     from cvae_dmp.robot.demos import record_many
     from cvae_dmp.robot.skills import split_strokes
 
-    for name in args.env:
-        resolve(name)
+    names = [name for group in args.env for name in expand(group)]
     out = Path(args.out)
     if out.suffix != ".npz":
         raise ValueError(f"--out {args.out}: expected a .npz file")
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        demos = record_many(args.env, args.per_task, args.seed, args.steps, progress=True)
+        demos = record_many(names, args.per_task, args.seed, args.steps, progress=True)
         dataset = split_strokes(demos)
     for warning in caught:
         print(f"cvae-dmp demos: {warning.message}", file=sys.stderr)

@@ -1,7 +1,7 @@
 """The recorder: an environment and an expert policy make a :class:`~cvae_dmp.data.Dataset`.
 
-Each episode runs the expert (by default the scripted :func:`~cvae_dmp.robot.teacher.
-teacher_policy`) in closed loop through the environment's adapter. Per tick it records the
+Each episode runs the expert (by default the adapter's, :meth:`~cvae_dmp.robot.adapters.
+Adapter.expert`) in closed loop through the environment's adapter. Per tick it records the
 end-effector position observed (the reset observation first, then the one after each step)
 and the gripper command in [0, 1] (1 closes) issued from it; the last sample, the state at
 success, keeps the last command. The ``(x, y, z, grip)`` path is resampled in time to
@@ -21,7 +21,7 @@ from tqdm.auto import tqdm
 
 from cvae_dmp.data import Dataset, resample
 from cvae_dmp.robot.adapters import Adapter, resolve
-from cvae_dmp.robot.teacher import Policy, teacher_policy
+from cvae_dmp.robot.teacher import Policy
 
 __all__ = ["CONTEXT", "DEFAULT_PER_TASK", "record", "record_many", "run_episode"]
 
@@ -121,8 +121,9 @@ def record(
     n_steps : int
         Samples per demonstration (L), at least 2.
     policy : callable, optional
-        ``policy(task)`` returns a fresh expert for one episode; by default
-        :func:`~cvae_dmp.robot.teacher.teacher_policy`.
+        ``policy(task)`` returns a fresh expert for one episode; by default the adapter's
+        (:meth:`~cvae_dmp.robot.adapters.Adapter.expert`: the scripted teacher, or
+        Meta-World's experts).
     progress : bool
         Show a progress bar.
 
@@ -146,7 +147,7 @@ def record(
         raise ValueError(f"per_task: expected >= 1, got {per_task}")
     if n_steps < 2:
         raise ValueError(f"n_steps: expected >= 2, got {n_steps}")
-    make_policy = teacher_policy if policy is None else policy
+    make_policy = adapter.expert if policy is None else policy
     tries = 2 * wanted + 10
     paths, contexts, failed = [], [], []
     bar = tqdm(total=wanted, desc=f"demos {env_name}", disable=not progress, leave=False)

@@ -13,9 +13,10 @@ per stroke; every method but ``scripted`` is then executed by the same
     strokes (a replayed demonstration; a plain attractor or a line to the goal alone; the
     same through the learned waypoints).
 ``scripted``
-    The demonstrator itself (:mod:`cvae_dmp.robot.teacher`), driving the environment.
+    The demonstrator itself (the adapter's expert: :mod:`cvae_dmp.robot.teacher`, or
+    Meta-World's scripted policies), driving the environment.
 
-Without a model, :func:`train_skills` records the demonstrations of the family's three tasks
+Without a model, :func:`train_skills` records the demonstrations of the family's tasks
 on seeds from :data:`DEMO_SEED` on (never evaluated: evaluation seeds must lie below) and
 trains the model on their strokes.
 """
@@ -32,12 +33,11 @@ from tqdm.auto import tqdm
 
 from cvae_dmp.dynamics import DMPConfig
 from cvae_dmp.model import CVAEDMP, ModelConfig
-from cvae_dmp.robot.adapters import Adapter, resolve
+from cvae_dmp.robot.adapters import MT10_TASKS, Adapter, resolve
 from cvae_dmp.robot.demos import record_many
 from cvae_dmp.robot.executor import Executor
 from cvae_dmp.robot.skills import METHODS, Skill, plan_strokes, split_strokes
 from cvae_dmp.robot.tasks import spec_for
-from cvae_dmp.robot.teacher import teacher_policy
 
 __all__ = [
     "ALL_METHODS",
@@ -66,6 +66,7 @@ DEMO_SEED = 100_000
 FAMILY_ENVS = {
     "table": ("reach", "push", "pick_place"),
     "panda": ("panda-reach", "panda-push", "panda-pick-place"),
+    "metaworld": MT10_TASKS,
 }
 
 Controller = Callable[[dict[str, np.ndarray]], tuple[np.ndarray, float]]
@@ -83,7 +84,7 @@ def train_skills(
 
     Parameters
     ----------
-    family : {"table", "panda"}
+    family : {"table", "panda", "metaworld"}
     per_task : int
         Demonstrations per task.
     seed : int
@@ -231,7 +232,7 @@ def _run(
     bar = tqdm(seeds, desc=f"robot {env} {method}", disable=not progress, leave=False)
     for index, episode_seed in enumerate(bar):
         if plan is None:
-            controller: Controller = teacher_policy(task)
+            controller: Controller = adapter.expert(task)
         else:
             controller = Executor(plan.episode(index), skill, scenes[index], plan.ends)
         record, path = _episode(adapter, task, controller, episode_seed)
@@ -287,7 +288,7 @@ def _episode(
             done = terminated or truncated
     finally:
         environment.close()
-    error = np.linalg.norm(np.asarray(obs["achieved_goal"]) - np.asarray(obs["desired_goal"]))
+    error = adapter.error(obs, info)
     record = {
         "seed": seed,
         "success": bool(adapter.success(info)),

@@ -9,7 +9,11 @@ env name                  adapter             gymnasium id
 ``panda-reach``           PandaGymAdapter     PandaReach-v3
 ``panda-push``            PandaGymAdapter     PandaPush-v3
 ``panda-pick-place``      PandaGymAdapter     PandaPickAndPlace-v3
+``reach-v3``, ... (MT10)  MetaWorldAdapter    (Meta-World classes)
 ========================  ==================  ====================
+
+:data:`GROUPS` names sets of env names recorded together: ``mt10``, the ten Meta-World
+tasks (``cvae-dmp demos --env mt10``); :func:`expand` turns a name into its env names.
 
 >>> adapter, task = resolve("panda-push")
 >>> env = adapter.make(task)
@@ -18,6 +22,7 @@ env name                  adapter             gymnasium id
 from __future__ import annotations
 
 from cvae_dmp.robot.adapters.base import ENTRIES, Adapter, displacement
+from cvae_dmp.robot.adapters.metaworld import MetaWorldAdapter
 from cvae_dmp.robot.adapters.panda import PandaGymAdapter
 from cvae_dmp.robot.adapters.table import TableAdapter
 
@@ -25,20 +30,30 @@ __all__ = [
     "ADAPTERS",
     "ENTRIES",
     "ENV_NAMES",
+    "GROUPS",
+    "MT10_TASKS",
     "Adapter",
+    "MetaWorldAdapter",
     "PandaGymAdapter",
     "TableAdapter",
     "displacement",
+    "expand",
     "resolve",
 ]
 
-_TABLE, _PANDA = TableAdapter(), PandaGymAdapter()
+_TABLE, _PANDA, _METAWORLD = TableAdapter(), PandaGymAdapter(), MetaWorldAdapter()
+#: The ten Meta-World MT10 tasks (their env names are the task names).
+MT10_TASKS: tuple[str, ...] = _METAWORLD.tasks()
 
 #: env name -> (adapter, task).
 ADAPTERS: dict[str, tuple[Adapter, str]] = {
     **{task: (_TABLE, task) for task in _TABLE.tasks()},
     **{f"panda-{task.replace('_', '-')}": (_PANDA, task) for task in _PANDA.tasks()},
+    **{task: (_METAWORLD, task) for task in MT10_TASKS},
 }
+
+#: group name -> the env names it stands for.
+GROUPS: dict[str, tuple[str, ...]] = {"mt10": MT10_TASKS}
 
 #: The valid env names, in table order.
 ENV_NAMES: tuple[str, ...] = tuple(ADAPTERS)
@@ -65,3 +80,20 @@ def resolve(env_name: str) -> tuple[Adapter, str]:
     if env_name not in ADAPTERS:
         raise ValueError(f"env: expected one of {list(ENV_NAMES)}, got {env_name!r}")
     return ADAPTERS[env_name]
+
+
+def expand(env_name: str) -> tuple[str, ...]:
+    """The env names of a group (:data:`GROUPS`), or the env name alone.
+
+    Raises
+    ------
+    ValueError
+        For a name that is neither a group nor an env name; the message lists both.
+    """
+    if env_name in GROUPS:
+        return GROUPS[env_name]
+    if env_name not in ADAPTERS:
+        raise ValueError(
+            f"env: expected one of {list(ENV_NAMES)} or a group {list(GROUPS)}, got {env_name!r}"
+        )
+    return (env_name,)

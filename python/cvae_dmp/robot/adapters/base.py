@@ -10,9 +10,13 @@ executor work with every family through it.
 from __future__ import annotations
 
 import abc
+from typing import TYPE_CHECKING
 
 import gymnasium
 import numpy as np
+
+if TYPE_CHECKING:
+    from cvae_dmp.robot.teacher import Policy
 
 __all__ = ["ENTRIES", "Adapter", "displacement"]
 
@@ -100,6 +104,32 @@ class Adapter(abc.ABC):
     @abc.abstractmethod
     def success(self, info: dict) -> bool:
         """Whether the step (or reset) that returned ``info`` reached the goal."""
+
+    def error(self, obs: dict[str, np.ndarray], info: dict) -> float:
+        """The distance (m) of the achieved to the desired goal after a step.
+
+        Parameters
+        ----------
+        obs : dict
+            The step's observation (by default a goal-env one: ``achieved_goal`` and
+            ``desired_goal``).
+        info : dict
+            The step's info.
+        """
+        achieved, desired = np.asarray(obs["achieved_goal"]), np.asarray(obs["desired_goal"])
+        return float(np.linalg.norm(achieved - desired))
+
+    def expert(self, task: str) -> Policy:
+        """A fresh expert for one episode of ``task``: by default the scripted teacher.
+
+        Returns
+        -------
+        Policy
+            ``policy(entries) -> (target (3,), grip in [0, 1])``, for :meth:`action`.
+        """
+        from cvae_dmp.robot.teacher import teacher_policy
+
+        return teacher_policy(task)
 
 
 def displacement(target: np.ndarray, ee: np.ndarray, scale: float) -> np.ndarray:
