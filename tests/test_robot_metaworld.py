@@ -74,9 +74,10 @@ def test_the_experts_are_recorded_with_their_grip(demos):
     assert demos.task_names == TASKS and demos.trajectories.shape == (4, 50, 4)
     grips = demos.trajectories[..., 3]
     assert np.all((grips >= 0.0) & (grips <= 1.0))
-    np.testing.assert_array_equal(grips[demos.labels == 0], 0.5)  # reach: effort 0
+    np.testing.assert_array_equal(grips[demos.labels == 0], 0.0)  # reach: effort 0
     push = demos.labels == 1
-    assert np.isclose(grips[push, -1], 0.8).all()  # push closes with effort 0.6
+    np.testing.assert_array_equal(grips[push, 0], 0.0)
+    np.testing.assert_array_equal(grips[push, -1], 1.0)  # push closes with effort 0.6
     assert np.all(demos.context["grip_changes"][push] < demos.context["object_moves"][push])
     assert np.all(demos.context["object_moves"][push] < 1.0)
     ends = demos.trajectories[:, -1, :3]

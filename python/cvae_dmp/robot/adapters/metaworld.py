@@ -208,9 +208,14 @@ class MetaWorldAdapter(Adapter):
         """The Meta-World expert of ``task`` as a :data:`~cvae_dmp.robot.teacher.Policy`.
 
         It reads ``entries["raw"]``; its action ``a`` becomes the target
-        ``ee + clip(a[:3], -1, 1) / GAIN`` and the grip ``(clip(a[3], -1, 1) + 1) / 2``, which
-        :meth:`action` turns back into the action the environment would have clipped ``a``
-        to.
+        ``ee + clip(a[:3], -1, 1) / GAIN``, which :meth:`action` turns back into the hand
+        displacement the environment would have clipped ``a`` to, and the grip
+        ``1.0 if a[3] > 0 else 0.0``: closed where the expert closes the fingers, open
+        elsewhere. (The affine map ``(a[3] + 1) / 2`` would put the experts' "no effort", 0,
+        used by reach, push and pick-place, at 0.5, the executor's threshold; the learned
+        strokes then close the fingers early: push-v3 0/10, the closed fingers land on the
+        puck.) So the expert runs with efforts -1 / +1 where it commands 0 / 0.6: its success
+        is measured that way.
         """
         self._check(task)
         expert = getattr(_import("metaworld.policies"), POLICIES[task])()
@@ -220,6 +225,6 @@ class MetaWorldAdapter(Adapter):
                 warnings.filterwarnings("ignore", message="Constant", category=UserWarning)
                 act = np.asarray(expert.get_action(entries["raw"]), dtype=np.float64)
             act = np.clip(act, -1.0, 1.0)
-            return entries["ee"] + act[:3] / GAIN, float((act[3] + 1.0) / 2.0)
+            return entries["ee"] + act[:3] / GAIN, float(act[3] > 0.0)
 
         return policy
