@@ -131,7 +131,8 @@ SPECS: dict[str, TaskSpec] = {
 #: down to the object where the fingers close, on to where it starts to move, then to the
 #: goal, placed along the object-to-goal line. Peg-insert-side: to the peg where the fingers
 #: close, then to the hole (the peg settles on the table after the reset, so its moving
-#: times nothing). The
+#: times nothing). Drawer-close: one stroke to the goal (the open drawer creeps shut by
+#: itself after the reset, so its handle's moving times nothing either). The
 #: others keep one grip throughout: to the handle or button where it starts to move, then
 #: to the goal (the handle's or button's place when the task is done).
 _GRASP = (Waypoint("object", "grip"), Waypoint("object", "moves"), Waypoint("goal"))
@@ -139,6 +140,7 @@ _CONTACT = (Waypoint("object", "moves"), Waypoint("goal"))
 SPECS.update(
     {
         "reach-v3": TaskSpec("reach-v3"),
+        "drawer-close-v3": TaskSpec("drawer-close-v3"),
         "push-v3": TaskSpec("push-v3", _GRASP, axis=("object", "goal")),
         "pick-place-v3": TaskSpec("pick-place-v3", _GRASP, axis=("object", "goal")),
         "peg-insert-side-v3": TaskSpec(
@@ -149,7 +151,6 @@ SPECS.update(
             for task in (
                 "door-open-v3",
                 "drawer-open-v3",
-                "drawer-close-v3",
                 "button-press-topdown-v3",
                 "window-open-v3",
                 "window-close-v3",

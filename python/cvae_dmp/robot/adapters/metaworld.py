@@ -43,8 +43,12 @@ __all__ = ["EXTRA", "GAIN", "POLICIES", "MetaWorldAdapter"]
 #: What to install for this family.
 EXTRA = "pip install 'cvae_dmp[metaworld]'"
 #: Action units per metre of the hand's distance to its target (``metaworld.policies.policy.
-#: move``'s ``p``; 25 is what six of the ten MT10 experts use).
-GAIN = 25.0
+#: move``'s ``p``: the experts use 4 to 50, 25 most often). 50, the highest (drawer-open's
+#: pull), keeps the hand within about 1.5 cm of a target moving at the experts' pace (1 cm
+#: per step at most); at 25 the executor's hand lagged, so its fingers closed above the
+#: puck (push-v3 and pick-place-v3 4/10 each on tuning seeds 50000-50009, 10/10 at 50).
+#: The experts' own actions do not depend on it (:meth:`MetaWorldAdapter.expert`).
+GAIN = 50.0
 #: MT10 task -> its expert in ``metaworld.policies``.
 POLICIES: dict[str, str] = {
     "reach-v3": "SawyerReachV3Policy",
