@@ -288,12 +288,11 @@ def _episode(
             done = terminated or truncated
     finally:
         environment.close()
-    error = adapter.error(obs, info)
     record = {
         "seed": seed,
         "success": bool(adapter.success(info)),
         "steps": steps,
-        "final_error": float(error),
+        "final_error": adapter.goal_distance(obs, info),
     }
     return record, np.array(path)
 

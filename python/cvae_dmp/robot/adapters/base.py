@@ -105,17 +105,9 @@ class Adapter(abc.ABC):
     def success(self, info: dict) -> bool:
         """Whether the step (or reset) that returned ``info`` reached the goal."""
 
-    def error(self, obs: dict[str, np.ndarray], info: dict) -> float:
-        """The distance (m) of the achieved to the desired goal after a step.
-
-        Parameters
-        ----------
-        obs : dict
-            The step's observation (by default a goal-env one: ``achieved_goal`` and
-            ``desired_goal``).
-        info : dict
-            The step's info.
-        """
+    def goal_distance(self, obs: dict[str, np.ndarray], info: dict) -> float:
+        """How far the episode is from its goal (m): ``achieved_goal`` to ``desired_goal``
+        of a goal-conditioned observation."""
         achieved, desired = np.asarray(obs["achieved_goal"]), np.asarray(obs["desired_goal"])
         return float(np.linalg.norm(achieved - desired))
 

@@ -203,7 +203,7 @@ class MetaWorldAdapter(Adapter):
         """``info["success"]`` (absent, as after a reset: False)."""
         return bool(info.get("success", False))
 
-    def error(self, obs: np.ndarray, info: dict) -> float:
+    def goal_distance(self, obs: np.ndarray, info: dict) -> float:
         """``info["obj_to_target"]``, Meta-World's distance of the task's object to its goal
         (m; for reach-v3 the hand's)."""
         return float(info.get("obj_to_target", np.nan))
