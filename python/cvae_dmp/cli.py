@@ -176,7 +176,7 @@ def _config(args: argparse.Namespace) -> ModelConfig:
     """The default ModelConfig with the ``--epochs`` ... options that were given."""
     changes = {
         name: getattr(args, name)
-        for name in ("epochs", "augment_per_demo", "finetune_steps")
+        for name in ("epochs", "batch_size", "max_steps", "augment_per_demo", "finetune_steps")
         if getattr(args, name) is not None
     }
     return replace(ModelConfig(), seed=args.seed, **changes)
@@ -366,6 +366,8 @@ def _data_arguments(sub: argparse.ArgumentParser) -> None:
 def _model_arguments(sub: argparse.ArgumentParser) -> None:
     """Training options (ModelConfig defaults when not given) and the seed."""
     sub.add_argument("--epochs", type=int, help="training epochs")
+    sub.add_argument("--batch-size", type=int, help="minibatch size")
+    sub.add_argument("--max-steps", type=int, help="at most this many Adam steps of training")
     sub.add_argument("--augment-per-demo", type=int, help="augmented samples per demonstration")
     sub.add_argument("--finetune-steps", type=int, help="Adam steps of a via-point fine-tune")
     sub.add_argument("--seed", type=int, default=0)

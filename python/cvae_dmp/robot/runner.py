@@ -43,6 +43,7 @@ __all__ = [
     "ALL_METHODS",
     "DEMO_SEED",
     "FAMILY_ENVS",
+    "SKILL_TRAINING",
     "family_of",
     "paths_figure",
     "run_episodes",
@@ -68,6 +69,12 @@ FAMILY_ENVS = {
     "panda": ("panda-reach", "panda-push", "panda-pick-place"),
     "metaworld": MT10_TASKS,
 }
+
+#: Training settings of the skill models (the rest ModelConfig's defaults): the strokes are few
+#: (60 for three tasks), so smaller minibatches give the 1000 Adam steps a flat push stroke
+#: needed (with 40 epochs of 512 the generated push rose 4 cm over its flat demos and 1 of 30
+#: pushes succeeded; measured on seeds 1000-1029).
+SKILL_TRAINING = {"batch_size": 64, "max_steps": 1000}
 
 Controller = Callable[[dict[str, np.ndarray]], tuple[np.ndarray, float]]
 
@@ -98,13 +105,15 @@ def train_skills(
     Returns
     -------
     CVAEDMP
-        Trained on ``split_strokes(demos)``, 4-D; the demonstrations are kept in it.
+        Trained on ``split_strokes(demos)`` with :data:`SKILL_TRAINING`, 4-D; the
+        demonstrations are kept in it.
     """
     if family not in FAMILY_ENVS:
         raise ValueError(f"family: expected one of {list(FAMILY_ENVS)}, got {family!r}")
     strokes = split_strokes(record_many(FAMILY_ENVS[family], per_task, seed, progress=progress))
     dmp = DMPConfig(n_dims=4, n_steps=strokes.n_steps, scaling=scaling)
-    return CVAEDMP(ModelConfig(seed=model_seed), dmp=dmp).fit(strokes, progress=progress)
+    config = ModelConfig(seed=model_seed, **SKILL_TRAINING)
+    return CVAEDMP(config, dmp=dmp).fit(strokes, progress=progress)
 
 
 def family_of(env: str) -> str:
