@@ -31,14 +31,18 @@ def main() -> None:
         help="seeds of the learned model's own rows (ours, panda-gym)",
     )
     parser.add_argument("--seed", type=int, default=0, help="the first evaluated seed")
-    parser.add_argument("--families", nargs="+", default=list(FAMILY_ENVS))
+    parser.add_argument(
+        "--families", nargs="+", default=["table", "panda"], choices=list(FAMILY_ENVS)
+    )
+    parser.add_argument(
+        "--table-only", action="store_true", help="only rewrite ablation.md from the JSON there"
+    )
     parser.add_argument("--out", default="results/robot")
     parser.add_argument("--figures", default="docs/figures/robot")
     args = parser.parse_args()
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    rows = []
-    for family in args.families:
+    for family in [] if args.table_only else args.families:
         begin = time.perf_counter()
         model = train_skills(family, progress=True)
         train_s = time.perf_counter() - begin
@@ -52,29 +56,48 @@ def main() -> None:
             (out / f"{env}.json").write_text(
                 json.dumps({"env": env, "train_s": train_s, "methods": results}, indent=2) + "\n"
             )
-            rows.append((env, results))
             print(env, {m: round(r["success_rate"], 3) for m, r in results.items()})
-    (out / "ablation.md").write_text(_table(rows, args))
+            (out / "ablation.md").write_text(_table(out, args))
+    (out / "ablation.md").write_text(_table(out, args))
 
 
-def _table(rows: list, args: argparse.Namespace) -> str:
+def _table(out: Path, args: argparse.Namespace) -> str:
+    """The markdown table of the JSON results in ``out``, in the families' env order."""
+    order = [env for envs in FAMILY_ENVS.values() for env in envs]
+    rows = [
+        (env, json.loads((out / f"{env}.json").read_text()))
+        for env in order
+        if (out / f"{env}.json").is_file()
+    ]
     head = "| env | " + " | ".join(ALL_METHODS) + " |"
     lines = [
-        f"Success rate (mean steps) on seeds {args.seed}-: the learned model on "
+        f"Success rate (mean steps) from seed {args.seed} on: the learned model on "
         f"{args.model_episodes[0]} (ours) / {args.model_episodes[1]} (panda-gym) seeds, every "
-        f"other method on {args.episodes}. `python scripts/robot_ablation.py`.",
+        f"other method on the first {args.episodes} of them. Made by "
+        "`python scripts/robot_ablation.py`.",
         "",
         head,
         "|" + "---|" * (len(ALL_METHODS) + 1),
     ]
-    for env, results in rows:
+    for env, result in rows:
+        results = result["methods"]
         cells = [
-            f"{100 * results[m]['success_rate']:.0f}% ({results[m]['mean_steps']:.1f})"
+            f"{100 * results[m]['success_rate']:.1f}% ({results[m]['mean_steps']:.1f})"
             for m in ALL_METHODS
         ]
         lines.append(f"| {env} | " + " | ".join(cells) + " |")
-    plan = {env: f"{results['model']['plan_ms']:.1f}" for env, results in rows}
-    lines += ["", f"Planning time of the model per episode (ms, batched): {plan}", ""]
+    lines += [
+        "",
+        "| env | model: episodes | final error (m) | planning ms / episode | training s |",
+        "|---|---|---|---|---|",
+    ]
+    for env, result in rows:
+        model = result["methods"]["model"]
+        lines.append(
+            f"| {env} | {len(model['episodes'])} | {model['final_error']:.3f} | "
+            f"{model['plan_ms']:.1f} | {result['train_s']:.1f} |"
+        )
+    lines.append("")
     return "\n".join(lines)
 
 
