@@ -15,7 +15,7 @@ from cvae_dmp.robot.teacher import teacher_policy
 pytest.importorskip("panda_gym")
 
 #: Seeds of the tests: neither the tuning seeds (>= 10000), nor the reported (0-99), nor
-#: the demo seeds (5000+).
+#: the demo seeds (100000+).
 SEEDS = (20000, 20001)
 #: The env names of our scenes and panda-gym's (Meta-World's: tests/test_robot_metaworld.py).
 PYBULLET_ENVS = ("reach", "push", "pick_place", "panda-reach", "panda-push", "panda-pick-place")

@@ -114,7 +114,12 @@ def add_demos_parser(subparsers: argparse._SubParsersAction) -> None:
         default=DEFAULT_PER_TASK,
         help="successful demonstrations per environment",
     )
-    parser.add_argument("--seed", type=int, default=5000, help="seed of the first episode")
+    parser.add_argument(
+        "--seed",
+        type=int,
+        default=100_000,
+        help="seed of the first episode (evaluated seeds lie below 100000)",
+    )
     parser.add_argument("--steps", type=int, default=100, help="samples per demonstration")
     parser.add_argument("--out", required=True, help="the .npz file to write")
     parser.set_defaults(run=run_demos)
