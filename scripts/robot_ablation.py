@@ -16,6 +16,7 @@ import json
 import time
 from pathlib import Path
 
+import numpy as np
 from cvae_dmp.robot.runner import ALL_METHODS, FAMILY_ENVS, run_methods, train_skills
 
 
@@ -88,13 +89,17 @@ def _table(out: Path, args: argparse.Namespace) -> str:
         lines.append(f"| {env} | " + " | ".join(cells) + " |")
     lines += [
         "",
-        "| env | model: episodes | final error (m) | planning ms / episode | training s |",
-        "|---|---|---|---|---|",
+        "| env | model: episodes | failed | final error (m): mean | median | p95 | max "
+        "| planning ms / episode | training s |",
+        "|---|---|---|---|---|---|---|---|---|",
     ]
     for env, result in rows:
         model = result["methods"]["model"]
+        errors = np.array([e["final_error"] for e in model["episodes"]])
+        failed = sum(not e["success"] for e in model["episodes"])
+        spread = " | ".join(f"{v:.3f}" for v in np.percentile(errors, [50, 95, 100]))
         lines.append(
-            f"| {env} | {len(model['episodes'])} | {model['final_error']:.3f} | "
+            f"| {env} | {len(errors)} | {failed} | {errors.mean():.3f} | {spread} | "
             f"{model['plan_ms']:.1f} | {result['train_s']:.1f} |"
         )
     lines.append("")

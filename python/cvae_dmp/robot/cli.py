@@ -62,17 +62,19 @@ def run(args: argparse.Namespace) -> dict:
         ``{"env", "methods": {method: metrics}}``.
     """
     from cvae_dmp.model import CVAEDMP
-    from cvae_dmp.robot.runner import ALL_METHODS, family_of, run_methods, train_skills
+    from cvae_dmp.robot.runner import ALL_METHODS, run_methods
 
     methods = list(ALL_METHODS) if "all" in args.method else list(dict.fromkeys(args.method))
-    if args.model:
-        model = CVAEDMP.load(args.model)
-    elif methods != ["scripted"]:
-        model = train_skills(family_of(args.env), model_seed=args.model_seed, progress=True)
-    else:
-        model = None
+    model = CVAEDMP.load(args.model) if args.model else None
     results = run_methods(
-        args.env, methods, args.episodes, args.seed, model, args.render, progress=True
+        args.env,
+        methods,
+        args.episodes,
+        args.seed,
+        model,
+        args.render,
+        progress=True,
+        model_seed=args.model_seed,
     )
     result = results[methods[0]] if len(methods) == 1 else {"env": args.env, "methods": results}
     if args.json:

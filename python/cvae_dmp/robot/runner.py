@@ -129,6 +129,7 @@ def run_methods(
     model: CVAEDMP | None = None,
     render_dir: str | Path | None = None,
     progress: bool = False,
+    model_seed: int = 0,
 ) -> dict[str, dict[str, Any]]:
     """:func:`run_episodes` of several methods on the same seeds, side by side.
 
@@ -139,7 +140,7 @@ def run_methods(
     methods : sequence of str
         Of :data:`ALL_METHODS`.
     model : CVAEDMP, optional
-        Trained once (:func:`train_skills`) when needed and not given.
+        Trained once (:func:`train_skills` with ``model_seed``) when needed and not given.
     render_dir : str or Path, optional
         Write ``paths.png`` with the executed paths of every method there.
 
@@ -152,7 +153,7 @@ def run_methods(
     if unknown or not methods:
         raise ValueError(f"methods: expected some of {list(ALL_METHODS)}, got {list(methods)}")
     if model is None and any(m != "scripted" for m in methods):
-        model = train_skills(family_of(env), progress=progress)
+        model = train_skills(family_of(env), model_seed=model_seed, progress=progress)
     results, paths = {}, {}
     for method in methods:
         results[method], paths[method] = _run(env, episodes, seed, model, method, progress)
