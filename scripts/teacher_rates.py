@@ -3,9 +3,9 @@
 Usage: python scripts/teacher_rates.py [--seed 0] [--episodes 100] [--env ENV ...]
 Prints one JSON line per environment: successes, episodes, mean and max steps, failed seeds;
 for a push, also the fraction of the successful episodes whose push is clean: the cube
-starts to move (the tick before it is first seen :data:`~cvae_dmp.robot.demos.MOVED` from
-its start) only once the hand is down, at most ``CLEAN`` above push height, and from then on
-the hand never rises more than ``CLEAN`` above it (no lift and re-approach). An episode that
+starts to move (the tick before :func:`~cvae_dmp.robot.demos.motion_onset`) only once the
+hand is down, at most ``CLEAN`` above push height, and from then on the hand never rises
+more than ``CLEAN`` above it (no lift and re-approach). An episode that
 succeeds without moving the cube counts as clean.
 """
 
@@ -16,7 +16,7 @@ import json
 
 import numpy as np
 from cvae_dmp.robot.adapters import ENV_NAMES, resolve
-from cvae_dmp.robot.demos import MOVED, run_episode
+from cvae_dmp.robot.demos import motion_onset, run_episode
 from cvae_dmp.robot.teacher import Geometry, Policy, teacher_policy
 
 #: How far above push height (m) the hand may be once the cube moves.
@@ -37,11 +37,11 @@ def _recording(policy: Policy) -> tuple[Policy, list[np.ndarray], list[np.ndarra
 
 def clean_push(hands: np.ndarray, cubes: np.ndarray, geometry: Geometry) -> bool:
     """Whether an episode's hand positions (T, 3) and cube positions (T, 3) push cleanly."""
-    moved = np.flatnonzero(np.linalg.norm(cubes - cubes[0], axis=1) > MOVED)
-    if not moved.size:
+    onset = motion_onset(cubes)
+    if onset is None:
         return True
     height = cubes[0, 2] + geometry.push_height + CLEAN
-    return bool(hands[max(moved[0] - 1, 0) :, 2].max() <= height)
+    return bool(hands[max(onset - 1, 0) :, 2].max() <= height)
 
 
 def rates(env_name: str, seed: int, episodes: int) -> dict:

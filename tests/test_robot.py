@@ -12,7 +12,7 @@ from cvae_dmp import CVAEDMP, Dataset, DMPConfig, rollout
 from cvae_dmp.cli import main
 from cvae_dmp.model import ModelConfig
 from cvae_dmp.robot import ENV_IDS
-from cvae_dmp.robot.demos import record_many
+from cvae_dmp.robot.demos import MOVED, REST_SPEED, motion_onset, record_many
 from cvae_dmp.robot.executor import Executor
 from cvae_dmp.robot.runner import ALL_METHODS, run_episodes, run_methods
 from cvae_dmp.robot.skills import METHODS, Skill, plan_strokes, scene_frame, split_strokes
@@ -95,6 +95,26 @@ def test_pick_place_success_is_the_distance_alone():
 
 
 # ------------------------------------------------------------------ specs and strokes
+
+
+def test_motion_onset_counts_from_where_the_object_rests():
+    still = np.zeros((40, 3))
+    assert motion_onset(still) is None
+    pushed = still.copy()
+    pushed[20:, 0] = 0.002 * np.arange(1, 21)  # 2 mm per tick from tick 20 on
+    assert motion_onset(pushed) == 22  # 6 mm > MOVED: the first tick seen moved
+    settling = pushed.copy()
+    settling[1:4, 2] = [-0.003, -0.006, -0.007]  # falls 7 mm into place after the reset
+    settling[4:, 2] = -0.007
+    assert motion_onset(settling) == 22
+    creeping = pushed.copy()
+    creeping[:20, 1] = 0.5 * REST_SPEED * np.arange(20)  # 4.75 mm in all, slowly
+    creeping[20:, 1] = creeping[19, 1]
+    assert creeping[19, 1] > 0.9 * MOVED and motion_onset(creeping) == 22
+    nudged = still.copy()
+    nudged[10, 0] = 2 * REST_SPEED  # one jolt, then back: no motion
+    assert motion_onset(nudged) is None
+    assert motion_onset(settling[:4]) is None  # never at rest
 
 
 def test_specs_name_entries_and_strokes():
@@ -346,3 +366,23 @@ def test_cli_robot_one_line_errors_write_nothing(tmp_path, capsys):
     assert len(err.splitlines()) == 1 and "push:0" in err
     assert not out.exists()
     assert set(ALL_METHODS) >= {"model", "scripted"}
+
+
+def test_cli_robot_mt10_without_metaworld_names_the_extra(tmp_path, capsys, monkeypatch):
+    import importlib
+
+    real = importlib.import_module
+
+    def missing(name, *args, **kwargs):
+        if name.split(".")[0] == "metaworld":
+            raise ModuleNotFoundError(f"No module named {name!r}", name=name)
+        return real(name, *args, **kwargs)
+
+    monkeypatch.setattr(importlib, "import_module", missing)
+    out = tmp_path / "mt10.json"
+    argv = ["robot", "--env", "mt10", "--tasks", "reach-v3", "--method", "scripted",
+            "--episodes", "1", "--json", str(out)]  # fmt: skip
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "pip install 'cvae_dmp[metaworld]'" in err, err
+    assert not out.exists()

@@ -3,14 +3,17 @@ experts through the recorder, and executor episodes (two tasks, two episodes eac
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
+from cvae_dmp.cli import main
 from cvae_dmp.dynamics import DMPConfig
 from cvae_dmp.model import CVAEDMP, ModelConfig
 from cvae_dmp.robot.adapters import ENTRIES, GROUPS, MT10_TASKS, expand, resolve
 from cvae_dmp.robot.adapters.metaworld import GAIN
 from cvae_dmp.robot.demos import record_many
-from cvae_dmp.robot.runner import DEMO_SEED, FAMILY_ENVS, run_methods
+from cvae_dmp.robot.runner import DEMO_SEED, FAMILY_ENVS, run_group, run_methods
 from cvae_dmp.robot.skills import split_strokes
 from cvae_dmp.robot.tasks import spec_for
 
@@ -86,10 +89,15 @@ def test_the_experts_are_recorded_with_their_grip(demos):
     np.testing.assert_array_less(np.linalg.norm(ends - demos.context["goal"], axis=1)[~push], 0.05)
 
 
-def test_executor_and_expert_episodes(demos):
+@pytest.fixture(scope="module")
+def model(demos):
+    """A tiny CVAE-DMP on the strokes of :data:`TASKS` alone."""
     strokes = split_strokes(demos)
     dmp = DMPConfig(n_dims=4, n_steps=strokes.n_steps, scaling="upright")
-    model = CVAEDMP(ModelConfig(epochs=2, augment_per_demo=1), dmp).fit(strokes, progress=False)
+    return CVAEDMP(ModelConfig(epochs=2, augment_per_demo=1), dmp).fit(strokes, progress=False)
+
+
+def test_executor_and_expert_episodes(model):
     for task in TASKS:
         results = run_methods(task, ["straight-line", "scripted"], 2, seed=0, model=model)
         for method, result in results.items():
@@ -99,3 +107,40 @@ def test_executor_and_expert_episodes(demos):
         assert results["scripted"]["success_rate"] == 1.0
     reach = run_methods("reach-v3", ["straight-line"], 2, seed=0, model=model)["straight-line"]
     assert reach["success_rate"] == 1.0
+
+
+def test_cli_robot_mt10_reports_each_task_and_their_mean(model, tmp_path):
+    path, out, figures = tmp_path / "m.pt", tmp_path / "mt10.json", tmp_path / "fig"
+    model.save(path)
+    argv = ["robot", "--env", "mt10", "--tasks", "push-v3", "reach-v3", "--method",
+            "straight-line", "--episodes", "1", "--seed", "4", "--model", str(path),
+            "--json", str(out), "--render", str(figures)]  # fmt: skip
+    assert main(argv) == 0
+    result = json.loads(out.read_text())
+    assert (result["env"], result["method"]) == ("mt10", "straight-line")
+    assert list(result["tasks"]) == list(TASKS)  # the group's order
+    for task, metrics in result["tasks"].items():
+        assert (metrics["env"], [e["seed"] for e in metrics["episodes"]]) == (task, [4])
+        assert (figures / task / "paths.png").stat().st_size > 0
+    rates = [m["success_rate"] for m in result["tasks"].values()]
+    steps = [m["mean_steps"] for m in result["tasks"].values()]
+    assert result["success_rate"] == np.mean(rates) and result["mean_steps"] == np.mean(steps)
+
+
+def test_run_group_and_cli_reject_bad_tasks_before_any_episode(model, tmp_path, capsys):
+    with pytest.raises(ValueError, match=r"\['push-v2'\] not in mt10.*window-close-v3"):
+        run_group("mt10", ["scripted"], 1, tasks=["push-v2"])
+    with pytest.raises(ValueError, match="door-open-v3:0"):
+        run_group("mt10", ["model"], 1, model=model, tasks=["reach-v3", "door-open-v3"])
+    path, out = tmp_path / "m.pt", tmp_path / "r.json"
+    model.save(path)
+    for extra, named in (
+        (["--env", "mt10", "--tasks", "push-v2"], "push-v2"),
+        (["--env", "push-v3", "--tasks", "push-v3"], "--tasks"),
+        (["--env", "mt10", "--tasks", "window-open-v3"], "window-open-v3:0"),
+    ):
+        argv = ["robot", *extra, "--episodes", "1", "--model", str(path), "--json", str(out)]
+        assert main(argv) == 2
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1 and named in err, err
+        assert not out.exists()

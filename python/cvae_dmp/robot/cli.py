@@ -22,18 +22,25 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         From ``ArgumentParser.add_subparsers()``; the ``robot`` parser's ``run`` default
         runs the command (as for the other ``cvae-dmp`` subcommands).
     """
-    from cvae_dmp.robot.adapters import ENV_NAMES
+    from cvae_dmp.robot.adapters import ENV_NAMES, GROUPS
     from cvae_dmp.robot.runner import ALL_METHODS
 
     parser = subparsers.add_parser(
         "robot",
-        help="run seeded reach / push / pick-and-place episodes with the generic executor",
-        description="Drive a simulated Panda with the strokes of a CVAE-DMP learned from "
-        "recorded demonstrations (or an ablation, or the scripted teacher) and measure "
-        "success. Without --model, the demonstrations are recorded and the model trained "
-        "first, on seeds the evaluation never uses.",
+        help="run seeded robot episodes (ours, panda-gym, Meta-World) with the generic executor",
+        description="Drive a simulated arm with the strokes of a CVAE-DMP learned from "
+        "recorded demonstrations (or an ablation, or the expert) and measure success. "
+        "Without --model, the demonstrations are recorded and the model trained first, on "
+        "seeds the evaluation never uses. A group (mt10) runs each of its tasks and reports "
+        "the mean over them.",
     )
-    parser.add_argument("--env", choices=ENV_NAMES, required=True)
+    parser.add_argument("--env", choices=(*ENV_NAMES, *GROUPS), required=True)
+    parser.add_argument(
+        "--tasks",
+        nargs="+",
+        metavar="TASK",
+        help="with a group --env: only these of its tasks (e.g. push-v3 peg-insert-side-v3)",
+    )
     parser.add_argument(
         "--method",
         nargs="+",
@@ -41,14 +48,20 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         choices=(*ALL_METHODS, "all"),
         help="what makes the strokes (several, or all: side by side on the same seeds)",
     )
-    parser.add_argument("--episodes", type=int, default=20, help="number of episodes")
+    parser.add_argument(
+        "--episodes", type=int, default=20, help="number of episodes (per task for a group)"
+    )
     parser.add_argument("--seed", type=int, default=0, help="seed of episode 0")
     parser.add_argument("--model", help="a CVAEDMP trained on `cvae-dmp demos` output")
     parser.add_argument(
         "--model-seed", type=int, default=0, help="seed of the model trained without --model"
     )
     parser.add_argument("--json", help="write the metrics there")
-    parser.add_argument("--render", metavar="DIR", help="write paths.png (executed paths) there")
+    parser.add_argument(
+        "--render",
+        metavar="DIR",
+        help="write paths.png (executed paths per method) there; <task>/paths.png for a group",
+    )
     parser.set_defaults(run=run)
 
 
@@ -58,29 +71,42 @@ def run(args: argparse.Namespace) -> dict:
     Returns
     -------
     dict
-        The metrics of :func:`cvae_dmp.robot.runner.run_episodes` for one method, else
+        The metrics of :func:`cvae_dmp.robot.runner.run_episodes` (of
+        :func:`~cvae_dmp.robot.runner.run_group` for a group) for one method, else
         ``{"env", "methods": {method: metrics}}``.
+
+    Raises
+    ------
+    ValueError
+        For ``--tasks`` without a group ``--env``, and as the runner's functions.
     """
     from cvae_dmp.model import CVAEDMP
-    from cvae_dmp.robot.runner import ALL_METHODS, run_methods
+    from cvae_dmp.robot.adapters import GROUPS
+    from cvae_dmp.robot.runner import ALL_METHODS, run_group, run_methods
 
     methods = list(ALL_METHODS) if "all" in args.method else list(dict.fromkeys(args.method))
+    group = args.env in GROUPS
+    if args.tasks and not group:
+        raise ValueError(f"--tasks: only with a group --env ({', '.join(GROUPS)})")
     model = CVAEDMP.load(args.model) if args.model else None
-    results = run_methods(
-        args.env,
-        methods,
-        args.episodes,
-        args.seed,
-        model,
-        args.render,
-        progress=True,
-        model_seed=args.model_seed,
-    )
+    options = {"progress": True, "model_seed": args.model_seed}
+    if group:
+        results = run_group(
+            args.env, methods, args.episodes, args.seed, model, args.tasks, args.render, **options
+        )
+    else:
+        results = run_methods(
+            args.env, methods, args.episodes, args.seed, model, args.render, **options
+        )
     result = results[methods[0]] if len(methods) == 1 else {"env": args.env, "methods": results}
     if args.json:
         Path(args.json).write_text(json.dumps(result, indent=2) + "\n")
     for method, metrics in results.items():
-        summary = {key: metrics[key] for key in ("success_rate", "mean_steps", "final_error")}
+        summary = {key: metrics[key] for key in ("success_rate", "mean_steps")}
+        if group:
+            summary["tasks"] = {t: r["success_rate"] for t, r in metrics["tasks"].items()}
+        else:
+            summary["final_error"] = metrics["final_error"]
         print(json.dumps({"env": args.env, "method": method, **summary, "episodes": args.episodes}))
     return result
 

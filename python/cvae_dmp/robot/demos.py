@@ -2,7 +2,9 @@
 
 Each episode runs the expert (by default the adapter's, :meth:`~cvae_dmp.robot.adapters.
 Adapter.expert`) in closed loop through the environment's adapter. Per tick it records the
-end-effector position observed (the reset observation first, then the one after each step)
+end-effector position (the reset observation first, then after each step where the adapter
+says the hand is demonstrated to be: :meth:`~cvae_dmp.robot.adapters.Adapter.demonstrated`,
+the observed hand, or Meta-World's setpoint)
 and the gripper command in [0, 1] (1 closes) issued from it; the last sample, the state at
 success, keeps the last command. The ``(x, y, z, grip)`` path is resampled in time to
 ``n_steps`` samples (linear interpolation over the tick index). Failed episodes are
@@ -23,7 +25,16 @@ from cvae_dmp.data import Dataset, resample
 from cvae_dmp.robot.adapters import Adapter, resolve
 from cvae_dmp.robot.teacher import Policy
 
-__all__ = ["CONTEXT", "DEFAULT_PER_TASK", "record", "record_many", "run_episode"]
+__all__ = [
+    "CONTEXT",
+    "DEFAULT_PER_TASK",
+    "MOVED",
+    "REST_SPEED",
+    "motion_onset",
+    "record",
+    "record_many",
+    "run_episode",
+]
 
 #: Demonstrations per task when ``per_task`` is None.
 DEFAULT_PER_TASK = 10
@@ -35,8 +46,45 @@ CONTEXT: dict[str, int] = {
     "grip_changes": 1,
     "steps": 1,
 }
-#: The object counts as moved once it is this far (m) from where it was at reset.
+#: The object counts as moved once it is this far (m) from where it last rested.
 MOVED = 0.005
+#: The object rests in a tick where it moves less than this (m per tick): a Meta-World peg
+#: settling after its reset (0.1-0.5 mm per tick) or an open drawer creeping shut (at most
+#: 0.4 mm) rests; a pushed, pulled or lifted object moves 0.7 mm per tick or more.
+REST_SPEED = 0.0005
+
+
+def motion_onset(positions: np.ndarray) -> int | None:
+    """The tick at which an object starts to move: first seen :data:`MOVED` from where it last
+    rested.
+
+    The object rests in a tick where it moves less than :data:`REST_SPEED`; ticks before the
+    first such tick (an object falling into place after the reset) do not count. So an object
+    that settles or creeps slowly does not "move" until something pushes, pulls or lifts it.
+
+    Parameters
+    ----------
+    positions : array, shape (T + 1, 3)
+        The object's position per tick (the reset first).
+
+    Returns
+    -------
+    int or None
+        The first tick ``t`` whose position is more than :data:`MOVED` from the position at the
+        last resting tick before it; None if there is none.
+    """
+    positions = np.asarray(positions, dtype=np.float64)
+    speeds = np.linalg.norm(np.diff(positions, axis=0), axis=1)  # speeds[t - 1]: into tick t
+    resting = np.flatnonzero(speeds < REST_SPEED) + 1
+    if not resting.size:
+        return None
+    rest = positions[resting[0]]
+    for tick in range(resting[0] + 1, len(positions)):
+        if np.linalg.norm(positions[tick] - rest) > MOVED:
+            return tick
+        if speeds[tick - 1] < REST_SPEED:
+            rest = positions[tick]
+    return None
 
 
 def run_episode(
@@ -58,13 +106,14 @@ def run_episode(
     Returns
     -------
     path : ndarray, shape (T + 1, 4)
-        ``(x, y, z, grip)`` per tick: the observed end effector (reset first) and the grip
+        ``(x, y, z, grip)`` per tick: the end effector (observed at reset, then
+        :meth:`~cvae_dmp.robot.adapters.Adapter.demonstrated`) and the grip
         commanded from it (the last sample repeats the last command).
     context : dict of str to ndarray
         ``object`` (3,) and ``goal`` (3,) of the reset observation, ``object_moves`` (1,) the
-        fraction of the episode at which the object started to move (the tick before it was
-        first seen :data:`MOVED` away from its start; 1 if it never moved: the moment of the
-        contact of a push or the lift of a grasp), ``grip_changes`` (1,) the fraction of the tick
+        fraction of the episode at which the object started to move (the tick before
+        :func:`motion_onset`; 1 if it never moved: the moment of the contact of a push or
+        the lift of a grasp), ``grip_changes`` (1,) the fraction of the tick
         before the gripper command first changed (1 if never), ``steps`` (1,) = T.
     success : bool
     """
@@ -77,8 +126,8 @@ def run_episode(
         target, grip = policy(entries)
         grips.append(float(np.clip(grip, 0.0, 1.0)))
         obs, _, terminated, truncated, info = env.step(adapter.action(entries, target, grip))
-        entries = adapter.read(obs)
-        positions.append(entries["ee"])
+        before, entries = entries, adapter.read(obs)
+        positions.append(adapter.demonstrated(before, target, entries))
         objects.append(entries["object"])
         success = adapter.success(info)
         if terminated or truncated:
@@ -86,8 +135,8 @@ def run_episode(
     grips.append(grips[-1] if grips else 0.0)
     path = np.column_stack([np.array(positions), np.array(grips)])
     ticks = len(positions) - 1
-    moved = np.flatnonzero(np.linalg.norm(np.array(objects) - objects[0], axis=1) > MOVED)
-    context["object_moves"] = np.array([(moved[0] - 1) / max(ticks, 1) if moved.size else 1.0])
+    onset = motion_onset(np.array(objects))
+    context["object_moves"] = np.array([1.0 if onset is None else (onset - 1) / max(ticks, 1)])
     changed = np.flatnonzero(np.array(grips) != grips[0])
     change = (changed[0] - 1) / max(ticks, 1) if changed.size else 1.0
     context["grip_changes"] = np.array([max(change, 0.0)])

@@ -31,9 +31,10 @@ from typing import Any
 import numpy as np
 from tqdm.auto import tqdm
 
+from cvae_dmp.data import Dataset
 from cvae_dmp.dynamics import DMPConfig
 from cvae_dmp.model import CVAEDMP, ModelConfig
-from cvae_dmp.robot.adapters import MT10_TASKS, Adapter, resolve
+from cvae_dmp.robot.adapters import GROUPS, MT10_TASKS, Adapter, resolve
 from cvae_dmp.robot.demos import record_many
 from cvae_dmp.robot.executor import Executor
 from cvae_dmp.robot.skills import METHODS, Skill, plan_strokes, split_strokes
@@ -45,9 +46,12 @@ __all__ = [
     "FAMILY_ENVS",
     "SKILL_TRAINING",
     "family_of",
+    "fit_skills",
     "paths_figure",
     "run_episodes",
+    "run_group",
     "run_methods",
+    "skill_steps",
     "train_skills",
 ]
 
@@ -73,8 +77,17 @@ FAMILY_ENVS = {
 #: Training settings of the skill models (the rest ModelConfig's defaults): the strokes are few
 #: (60 for three tasks), so smaller minibatches give the 1000 Adam steps a flat push stroke
 #: needed (with 40 epochs of 512 the generated push rose 4 cm over its flat demos and 1 of 30
-#: pushes succeeded; measured on seeds 1000-1029).
-SKILL_TRAINING = {"batch_size": 64, "max_steps": 1000}
+#: pushes succeeded; measured on seeds 1000-1029). ``steps_per_6_tasks``: 1000 steps for
+#: every six stroke tasks, rounded up (:func:`skill_steps`): MT10's 22 stroke tasks at 1000
+#: steps came out as averages of their demos (push-v3 0/20 on tuning seeds 50000-50019, the
+#: fingers closed above the puck), at 4000 20/20.
+SKILL_TRAINING = {"batch_size": 64, "steps_per_6_tasks": 1000}
+
+
+def skill_steps(n_tasks: int) -> int:
+    """Adam steps of a skill model over ``n_tasks`` stroke tasks (:data:`SKILL_TRAINING`)."""
+    return SKILL_TRAINING["steps_per_6_tasks"] * max(1, -(-int(n_tasks) // 6))
+
 
 Controller = Callable[[dict[str, np.ndarray]], tuple[np.ndarray, float]]
 
@@ -105,14 +118,36 @@ def train_skills(
     Returns
     -------
     CVAEDMP
-        Trained on ``split_strokes(demos)`` with :data:`SKILL_TRAINING`, 4-D; the
-        demonstrations are kept in it.
+        :func:`fit_skills` on ``split_strokes(demos)``, 4-D; the demonstrations are kept in
+        it.
     """
     if family not in FAMILY_ENVS:
         raise ValueError(f"family: expected one of {list(FAMILY_ENVS)}, got {family!r}")
     strokes = split_strokes(record_many(FAMILY_ENVS[family], per_task, seed, progress=progress))
+    return fit_skills(strokes, model_seed, scaling, progress)
+
+
+def fit_skills(
+    strokes: Dataset, model_seed: int = 0, scaling: str = "upright", progress: bool = False
+) -> CVAEDMP:
+    """One CVAE-DMP trained on the strokes of :func:`~cvae_dmp.robot.skills.split_strokes`.
+
+    Parameters
+    ----------
+    strokes : Dataset
+        Trajectories (B, L, 4), a task per stroke, with their context.
+    model_seed, scaling, progress
+        As for :func:`train_skills`.
+
+    Returns
+    -------
+    CVAEDMP
+        Trained with :data:`SKILL_TRAINING` (:func:`skill_steps` Adam steps), the strokes
+        kept in it.
+    """
     dmp = DMPConfig(n_dims=4, n_steps=strokes.n_steps, scaling=scaling)
-    config = ModelConfig(seed=model_seed, **SKILL_TRAINING)
+    steps = skill_steps(len(strokes.task_names))
+    config = ModelConfig(seed=model_seed, batch_size=SKILL_TRAINING["batch_size"], max_steps=steps)
     return CVAEDMP(config, dmp=dmp).fit(strokes, progress=progress)
 
 
@@ -149,9 +184,8 @@ def run_methods(
     dict of str to dict
         The result of each method.
     """
-    unknown = [m for m in methods if m not in ALL_METHODS]
-    if unknown or not methods:
-        raise ValueError(f"methods: expected some of {list(ALL_METHODS)}, got {list(methods)}")
+    _check_methods(methods)
+    _check_buildable(env)
     if model is None and any(m != "scripted" for m in methods):
         model = train_skills(family_of(env), model_seed=model_seed, progress=progress)
     results, paths = {}, {}
@@ -162,6 +196,85 @@ def run_methods(
         out.mkdir(parents=True, exist_ok=True)
         paths_figure(paths, out / "paths.png", title=env)
     return results
+
+
+def run_group(
+    group: str,
+    methods: Sequence[str],
+    episodes: int,
+    seed: int = 0,
+    model: CVAEDMP | None = None,
+    tasks: Sequence[str] | None = None,
+    render_dir: str | Path | None = None,
+    progress: bool = False,
+    model_seed: int = 0,
+) -> dict[str, dict[str, Any]]:
+    """:func:`run_methods` on every task of a group (``"mt10"``), one model for all.
+
+    Parameters
+    ----------
+    group : str
+        A group of :data:`~cvae_dmp.robot.adapters.GROUPS`.
+    methods, episodes, seed, progress, model_seed
+        As for :func:`run_methods`; ``episodes`` per task, on the same seeds for every task.
+    model : CVAEDMP, optional
+        Trained once on the family's demonstrations (:func:`train_skills`) when needed and
+        not given; it must hold the strokes of every task run.
+    tasks : sequence of str, optional
+        A subset of the group's tasks, in the group's order; all by default.
+    render_dir : str or Path, optional
+        Write ``<task>/paths.png`` (executed paths of every method) there.
+
+    Returns
+    -------
+    dict of str to dict
+        Per method: ``env`` (the group), ``method``, ``seed``, ``success_rate`` and
+        ``mean_steps`` (means over the tasks), ``seconds``, and ``tasks``: per task the
+        result of :func:`run_episodes`.
+
+    Raises
+    ------
+    ValueError
+        For an unknown group, a task not in it (listing the valid ones), or a model without
+        the strokes of a task run; before any episode.
+    """
+    if group not in GROUPS:
+        raise ValueError(f"group: expected one of {list(GROUPS)}, got {group!r}")
+    _check_methods(methods)
+    members = GROUPS[group]
+    chosen = members if tasks is None else tuple(dict.fromkeys(tasks))
+    unknown = [task for task in chosen if task not in members]
+    if unknown or not chosen:
+        raise ValueError(
+            f"tasks: {unknown or 'none'} not in {group}; expected some of {list(members)}"
+        )
+    chosen = tuple(task for task in members if task in chosen)
+    _check_buildable(chosen[0])
+    if model is None and any(m != "scripted" for m in methods):
+        model = train_skills(family_of(chosen[0]), model_seed=model_seed, progress=progress)
+    if model is not None and any(m != "scripted" for m in methods):
+        if model.demonstrations is None:
+            raise ValueError("model: it keeps no demonstrations (train it on `cvae-dmp demos`)")
+        for task in chosen:
+            Skill.learn(model.demonstrations, spec_for(resolve(task)[1]))
+    begin = time.perf_counter()
+    per_task = {}
+    for task in tqdm(chosen, desc=f"robot {group}", disable=not progress):
+        render = None if render_dir is None else Path(render_dir) / task
+        per_task[task] = run_methods(task, methods, episodes, seed, model, render, progress)
+    seconds = time.perf_counter() - begin
+    return {
+        method: {
+            "env": group,
+            "method": method,
+            "seed": seed,
+            "success_rate": float(np.mean([r[method]["success_rate"] for r in per_task.values()])),
+            "mean_steps": float(np.mean([r[method]["mean_steps"] for r in per_task.values()])),
+            "seconds": seconds,
+            "tasks": {task: r[method] for task, r in per_task.items()},
+        }
+        for method in methods
+    }
 
 
 def run_episodes(
@@ -209,6 +322,20 @@ def run_episodes(
         strokes, or a task spec naming entries the environment lacks.
     """
     return run_methods(env, [method], episodes, seed, model, render_dir, progress)[method]
+
+
+def _check_buildable(env: str) -> None:
+    """Build and close an environment of ``env``, so that a missing package (Meta-World,
+    panda-gym) fails in one line before any training or progress bar."""
+    adapter, task = resolve(env)
+    adapter.make(task).close()
+
+
+def _check_methods(methods: Sequence[str]) -> None:
+    """Raise ValueError unless ``methods`` are some of :data:`ALL_METHODS`."""
+    unknown = [m for m in methods if m not in ALL_METHODS]
+    if unknown or not methods:
+        raise ValueError(f"methods: expected some of {list(ALL_METHODS)}, got {list(methods)}")
 
 
 def _run(

@@ -127,30 +127,27 @@ SPECS: dict[str, TaskSpec] = {
 
 #: Meta-World's MT10 (:mod:`cvae_dmp.robot.adapters.metaworld`), from what its experts do
 #: (``metaworld.policies``). ``object`` is the task's first object: the puck, the door,
-#: drawer or window handle, the button, the peg. Reach: to the goal. Push and pick-place:
-#: down to the object where the fingers close, on to where it starts to move, then to the
-#: goal, placed along the object-to-goal line. Peg-insert-side: to the peg where the fingers
-#: close, then to the hole (the peg settles on the table after the reset, so its moving
-#: times nothing). Drawer-close: one stroke to the goal (the open drawer creeps shut by
-#: itself after the reset, so its handle's moving times nothing either). The
-#: others keep one grip throughout: to the handle or button where it starts to move, then
-#: to the goal (the handle's or button's place when the task is done).
+#: drawer or window handle, the button, the peg. Reach: to the goal. Push, pick-place and
+#: peg-insert-side: down to the object where the fingers close, on to where it starts to
+#: move, then to the goal (push and pick-place placed along the object-to-goal line). The
+#: others keep one grip throughout: to the handle or button where it starts to move, then to
+#: the goal (the handle's or button's place when the task is done). "Starts to move" is
+#: counted from where the object rests (:func:`cvae_dmp.robot.demos.motion_onset`): the peg
+#: settles after the reset and the open drawer creeps shut by itself, slowly.
 _GRASP = (Waypoint("object", "grip"), Waypoint("object", "moves"), Waypoint("goal"))
 _CONTACT = (Waypoint("object", "moves"), Waypoint("goal"))
 SPECS.update(
     {
         "reach-v3": TaskSpec("reach-v3"),
-        "drawer-close-v3": TaskSpec("drawer-close-v3"),
         "push-v3": TaskSpec("push-v3", _GRASP, axis=("object", "goal")),
         "pick-place-v3": TaskSpec("pick-place-v3", _GRASP, axis=("object", "goal")),
-        "peg-insert-side-v3": TaskSpec(
-            "peg-insert-side-v3", (Waypoint("object", "grip"), Waypoint("goal"))
-        ),
+        "peg-insert-side-v3": TaskSpec("peg-insert-side-v3", _GRASP),
         **{
             task: TaskSpec(task, _CONTACT)
             for task in (
                 "door-open-v3",
                 "drawer-open-v3",
+                "drawer-close-v3",
                 "button-press-topdown-v3",
                 "window-open-v3",
                 "window-close-v3",

@@ -101,6 +101,25 @@ class Adapter(abc.ABC):
             The environment's action.
         """
 
+    def demonstrated(
+        self, before: dict[str, np.ndarray], target: np.ndarray, after: dict[str, np.ndarray]
+    ) -> np.ndarray:
+        """Where a demonstration's hand is after one tick, as the recorder keeps it.
+
+        Parameters
+        ----------
+        before, after : dict of str to ndarray
+            The :meth:`read` entries before and after the tick.
+        target : ndarray, shape (3,)
+            The expert's end-effector target of the tick.
+
+        Returns
+        -------
+        ndarray, shape (3,)
+            By default the end effector observed after the tick, ``after["ee"]``.
+        """
+        return np.asarray(after["ee"], dtype=np.float64).copy()
+
     @abc.abstractmethod
     def success(self, info: dict) -> bool:
         """Whether the step (or reset) that returned ``info`` reached the goal."""

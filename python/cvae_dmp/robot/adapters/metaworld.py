@@ -199,6 +199,23 @@ class MetaWorldAdapter(Adapter):
         move = np.clip(GAIN * (np.asarray(target, dtype=np.float64) - entries["ee"]), -1.0, 1.0)
         return np.append(move, 2.0 * float(np.clip(grip, 0.0, 1.0)) - 1.0).astype(np.float32)
 
+    def demonstrated(
+        self, before: dict[str, np.ndarray], target: np.ndarray, after: dict[str, np.ndarray]
+    ) -> np.ndarray:
+        """The hand's setpoint of the tick, ``before["ee"]`` plus the commanded displacement
+        (:meth:`action`), rather than the hand observed after it.
+
+        The hand follows a mocap body through a weld constraint: where it presses (a finger
+        on a peg, a handle against its stop) it stays about 1.3 cm short of its setpoint.
+        An executor that tracked the observed path would press that much less: the
+        peg-insert-side expert grips its peg 1 cm lower than its observed hand says.
+
+        Returns
+        -------
+        ndarray, shape (3,)
+        """
+        return before["ee"] + self.action(before, target, 0.0)[:3].astype(np.float64) / GAIN
+
     def success(self, info: dict) -> bool:
         """``info["success"]`` (absent, as after a reset: False)."""
         return bool(info.get("success", False))
