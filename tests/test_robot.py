@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import itertools
 import json
 
@@ -112,6 +113,10 @@ def test_specs_name_entries_and_strokes():
         TaskSpec("x", (Waypoint("object", "moves"),))
     with pytest.raises(ValueError, match=r"\['handle'\]"):
         TaskSpec("x", (Waypoint("handle"),)).check_entries(["ee", "goal"], "this env")
+    # only the pushed (not held) object's line is followed, and only along an axis
+    assert [t for t, spec in SPECS.items() if spec.follow] == ["push"]
+    with pytest.raises(ValueError, match="follow"):
+        TaskSpec("x", follow=True)
 
 
 def test_split_strokes_cuts_each_demo_at_its_events(demos, strokes):
@@ -266,10 +271,58 @@ def test_the_executor_plays_the_chain_at_the_demo_pace_and_follows_a_moving_goal
     line = chain[0][:, :3]
     distance = np.linalg.norm(line[None] - first[:, None], axis=2).min(1)
     assert distance.max() < 1e-9
-    # The goal entry moves: the final target moves with it.
-    moved = {**entries, "goal": entries["goal"] + np.array([0.05, 0.0, 0.0])}
-    target, _ = executor(moved)
-    np.testing.assert_allclose(target - targets[-1], [0.05, 0.0, 0.0], atol=1e-9)
+    # The goal entry moves (along the cube-to-goal line, which keeps its direction): the
+    # final target moves with it.
+    shift = 0.05 * scene_frame(entries, skill.spec)[:, 0]
+    target, _ = executor({**entries, "goal": entries["goal"] + shift})
+    np.testing.assert_allclose(target - targets[-1], shift, atol=1e-9)
+
+
+def _turned(entries: dict[str, np.ndarray], angle: float, keys=("ee", "object")) -> dict:
+    """``entries`` with ``keys`` turned about the goal by ``angle`` (rad) in the plane."""
+    c, s = np.cos(angle), np.sin(angle)
+    turn = np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    goal = entries["goal"]
+    return {k: goal + turn @ (v - goal) if k in keys else v for k, v in entries.items()}
+
+
+def test_the_executor_turns_the_push_with_the_cube_to_goal_line(model):
+    skill = Skill.learn(model.demonstrations, spec_for("push"))
+    scene = _scene(3)
+    chain = plan_strokes("model", skill, [scene], model).episode(0)
+    executor = Executor(chain, skill, scene)
+    entries = dict(scene)
+    for _ in range(int(skill.ticks[0]) + 2):  # into the push stroke, the hand following
+        target, _ = executor(entries)
+        entries = {**entries, "ee": target}
+    assert executor.stroke == 1
+    straight, turned = executor, copy.deepcopy(executor)
+    # The cube drifts off its line: in a scene turned about the goal (the push stroke's
+    # waypoint) by the line's turn, the rest of the push is the same, turned.
+    angle = 0.3
+    for _ in range(3):
+        target, grip = straight(entries)
+        other, other_grip = turned(_turned(entries, angle))
+        np.testing.assert_allclose(
+            other, _turned({**entries, "ee": target}, angle)["ee"], atol=1e-9
+        )
+        assert other_grip == grip
+        assert np.linalg.norm(other - target) > 0.01
+        entries = {**entries, "ee": target}
+    # Pick and place carries the cube (its spec does not follow): in the carry to the goal,
+    # a cube off the line turns nothing.
+    carry = Skill.learn(model.demonstrations, spec_for("pick_place"))
+    entries = _scene(3, "pick_place")
+    executor = Executor(plan_strokes("model", carry, [entries], model).episode(0), carry, entries)
+    for _ in range(int(carry.ticks[:2].sum()) + 3):
+        target, _ = executor(entries)
+        entries = {**entries, "ee": target}
+    assert executor.stroke == 2
+    still, moved = executor, copy.deepcopy(executor)
+    for _ in range(3):
+        target, _ = still(entries)
+        np.testing.assert_array_equal(moved(_turned(entries, angle, ["object"]))[0], target)
+        entries = {**entries, "ee": target}
 
 
 def test_the_executor_waits_for_a_lagging_arm_but_not_forever(model):

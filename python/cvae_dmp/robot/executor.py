@@ -4,7 +4,11 @@ Each stroke becomes a DMP whose force reproduces it exactly (its inverse dynamic
 axes). Every control tick the executor reads the observation, moves the DMP's goal to where
 the skill says the stroke ends in the scene as it is now (its anchor entry plus the learned
 offset), and advances the DMP state with :func:`cvae_dmp.step` at the demonstrations' pace,
-so an anchor that moves bends the rest of the motion instead of being missed. The hand is
+so an anchor that moves bends the rest of the motion instead of being missed. Where the spec
+asks for it (:attr:`~cvae_dmp.robot.tasks.TaskSpec.follow`), the DMP (its state, forces and
+goal offsets) also turns with the axis's horizontal direction as the entries are now, about
+the current waypoint's entry: a pushed cube that drifts off its line to the goal turns the
+rest of the push onto the new line, so the hand stays behind it. The hand is
 sent to the DMP position; the gripper is closed where the grip dimension is above one half
 and open elsewhere (the demonstrators command open or closed). The phase waits while the
 arm lags behind the DMP by more than :attr:`Executor.lag`, at most :attr:`Executor.patience`
@@ -62,7 +66,7 @@ class Executor:
         self.skill, self.ends = skill, ends
         self.frame = scene_frame(scene, skill.spec)
         self.config = DMPConfig(n_dims=4, n_steps=strokes[0].shape[0], scaling="none")
-        self.forces = [inverse_dynamics(s, self.config) for s in strokes]
+        self.forces = [np.array(inverse_dynamics(s, self.config)) for s in strokes]
         self.offsets = [
             s[-1] - skill.goal(j, scene, self.frame) for j, s in zip(ends, strokes, strict=True)
         ]
@@ -75,6 +79,28 @@ class Executor:
         self.y, self.z = strokes[0][0].copy(), np.zeros(4)
         self.k, self.clock, self.waited = 0, 0.0, 0
         self.path: list[np.ndarray] = []
+
+    def _follow(self, entries: Entries, waypoint: int) -> None:
+        """Turn the DMP with the spec's frame, as it is in ``entries`` now.
+
+        The state ``y`` (4,) turns about the entry of ``waypoint`` (the DMP goal turns with
+        it: the skill's offset lies in the frame), the velocity ``z`` (4,), the forces
+        (L, 4) and the plan's goal offsets (4,) turn with it; the grip is left alone.
+        Nothing turns unless the spec follows its axis.
+        """
+        if not self.skill.spec.follow:
+            return
+        frame = scene_frame(entries, self.skill.spec)
+        turn = frame @ self.frame.T
+        if np.allclose(turn, np.eye(3)):
+            return
+        centre = np.asarray(entries[self.skill.spec.waypoints[waypoint].entry], dtype=np.float64)
+        self.y[:3] = centre + turn @ (self.y[:3] - centre)
+        self.z[:3] = turn @ self.z[:3]
+        for force in self.forces:
+            force[:, :3] = force[:, :3] @ turn.T
+        self.offsets = [np.append(turn @ o[:3], o[3]) for o in self.offsets]
+        self.frame = frame
 
     @property
     def last(self) -> int:
@@ -99,6 +125,7 @@ class Executor:
         if self.k >= self.last and not self.done:
             self.stroke, self.k, self.clock = self.stroke + 1, 0, 0.0
         waypoint = self.ends[self.stroke]
+        self._follow(entries, waypoint)
         goal = self.skill.goal(waypoint, entries, self.frame) + self.offsets[self.stroke]
         lagging = np.linalg.norm(ee - self.y[:3]) > self.lag and self.waited < self.patience
         self.waited = self.waited + 1 if lagging else 0

@@ -63,11 +63,19 @@ class TaskSpec:
         Entries whose horizontal direction, from the first to the second, is the x-axis of
         the frame in which the waypoints' offsets are learned and placed (the push
         direction); world axes when None.
+    follow : bool
+        Whether the executor turns the motion with the axis as it is each tick (the line
+        from a pushed object to the goal re-aims the rest of the push), rather than keeping
+        the frame of the scene at planning. Only for an object that is not held: a held
+        object moves with the hand, the line then turns with every lateral move of the
+        hand, and the motion loses its pull back to the line (measured on Meta-World's
+        push-v3, which carries the puck: 10/10 without, 0/10 with).
     """
 
     task: str
     waypoints: tuple[Waypoint, ...] = (Waypoint("goal"),)
     axis: tuple[str, str] | None = None
+    follow: bool = False
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "waypoints", tuple(self.waypoints))
@@ -75,6 +83,8 @@ class TaskSpec:
             raise ValueError(f"waypoints: the last one must end the motion, got {self.waypoints}")
         if self.axis is not None and len(self.axis) != 2:
             raise ValueError(f"axis: expected two entry names, got {self.axis}")
+        if self.follow and self.axis is None:
+            raise ValueError("follow: the frame can only follow an axis; got none")
 
     @property
     def entries(self) -> tuple[str, ...]:
@@ -111,12 +121,16 @@ class TaskSpec:
 
 
 #: Our table-top tasks and panda-gym's. Reach: to the goal. Push: to the cube as it starts
-#: to move, then to the goal, placed along the cube-to-goal line. Pick and place: to the cube
-#: where the fingers close, on to where it is lifted, then to the goal.
+#: to move, then to the goal, placed along the cube-to-goal line, which the push follows as
+#: the cube moves. Pick and place: to the cube where the fingers close, on to where it is
+#: lifted, then to the goal.
 SPECS: dict[str, TaskSpec] = {
     "reach": TaskSpec("reach"),
     "push": TaskSpec(
-        "push", (Waypoint("object", "moves"), Waypoint("goal")), axis=("object", "goal")
+        "push",
+        (Waypoint("object", "moves"), Waypoint("goal")),
+        axis=("object", "goal"),
+        follow=True,
     ),
     "pick_place": TaskSpec(
         "pick_place",
