@@ -280,7 +280,7 @@ def test_the_executor_plays_the_chain_at_the_demo_pace_and_follows_a_moving_goal
     targets = []
     for _ in range(int(skill.ticks.sum()) + 3):
         target, grip = executor(entries)
-        assert grip in (0.0, 1.0)
+        assert 0.0 <= grip <= 1.0
         targets.append(target)
         entries = {**entries, "ee": target}  # a hand that follows exactly
     assert executor.done

@@ -55,6 +55,7 @@ def test_read_action_round_trip_and_seeded_variations(task):
         np.testing.assert_allclose(action, [*move, 1.0], atol=1e-6)
         far = adapter.action(entries, entries["ee"] + np.array([1.0, -1.0, 0.0]), 0.0)
         np.testing.assert_array_equal(far, np.float32([1.0, -1.0, 0.0, -1.0]))
+        assert adapter.action(entries, entries["ee"], 0.8)[3] == np.float32(0.6)  # an effort
         target, up, errors = entries["ee"] + [0.0, 0.0, 0.05], entries, []
         for _ in range(30):
             up = adapter.read(env.step(adapter.action(up, target, 0.0))[0])
@@ -79,10 +80,10 @@ def test_the_experts_are_recorded_with_their_grip(demos):
     assert demos.task_names == TASKS and demos.trajectories.shape == (4, 50, 4)
     grips = demos.trajectories[..., 3]
     assert np.all((grips >= 0.0) & (grips <= 1.0))
-    np.testing.assert_array_equal(grips[demos.labels == 0], 0.0)  # reach: effort 0
+    np.testing.assert_array_equal(grips[demos.labels == 0], 0.5)  # reach: effort 0
     push = demos.labels == 1
-    np.testing.assert_array_equal(grips[push, 0], 0.0)
-    np.testing.assert_array_equal(grips[push, -1], 1.0)  # push closes with effort 0.6
+    np.testing.assert_array_equal(grips[push, 0], 0.5)
+    np.testing.assert_allclose(grips[push, -1], 0.8)  # push closes with effort 0.6
     assert np.all(demos.context["grip_changes"][push] < demos.context["object_moves"][push])
     assert np.all(demos.context["object_moves"][push] < 1.0)
     ends = demos.trajectories[:, -1, :3]

@@ -70,6 +70,8 @@ def test_read_and_action_round_trip(name):
         np.testing.assert_allclose(action[:3], move / 0.05, rtol=1e-6)
         if action.shape == (4,):
             assert action[3] == -1.0 and adapter.action(entries, entries["ee"], 0.0)[3] == 1.0
+            assert adapter.action(entries, entries["ee"], 0.6)[3] == -1.0  # closed above 1/2
+            assert adapter.action(entries, entries["ee"], 0.4)[3] == 1.0
         before = np.linalg.norm(move)
         for _ in range(3):
             obs, *_ = env.step(adapter.action(entries, entries["ee"] + move, 1.0))

@@ -9,8 +9,9 @@ asks for it (:attr:`~cvae_dmp.robot.tasks.TaskSpec.follow`), the DMP (its state,
 goal offsets) also turns with the axis's horizontal direction as the entries are now, about
 the current waypoint's entry: a pushed cube that drifts off its line to the goal turns the
 rest of the push onto the new line, so the hand stays behind it. The hand is
-sent to the DMP position; the gripper is closed where the grip dimension is above one half
-and open elsewhere (the demonstrators command open or closed). The phase waits while the
+sent to the DMP position, and the gripper command is the DMP's grip dimension, clipped to
+[0, 1], as the demonstrators commanded it (the adapter turns it into the environment's
+action: open or closed for ours and panda-gym, Meta-World's effort). The phase waits while the
 arm lags behind the DMP by more than :attr:`Executor.lag`, at most :attr:`Executor.patience`
 ticks in a row. A stroke played to its end hands its state on to the next; after the last
 the hand holds the (moving) goal. Nothing here depends on the task or the environment
@@ -113,7 +114,7 @@ class Executor:
         return self.stroke == len(self.forces) - 1 and self.k >= self.last
 
     def __call__(self, entries: Entries) -> tuple[np.ndarray, float]:
-        """The end-effector target (3,) and grip command (0 open, 1 closed) for this tick.
+        """The end-effector target (3,) and grip command in [0, 1] (the DMP's) for this tick.
 
         Parameters
         ----------
@@ -139,4 +140,4 @@ class Executor:
                 )
                 self.k = int(k)
         target = goal if self.done else self.y
-        return target[:3].copy(), float(target[3] > 0.5)
+        return target[:3].copy(), float(np.clip(target[3], 0.0, 1.0))

@@ -87,7 +87,8 @@ class GoalEnvAdapter(Adapter):
         }
 
     def action(self, entries: dict[str, np.ndarray], target: np.ndarray, grip: float) -> np.ndarray:
-        """The displacement towards ``target`` and, for a free gripper, ``1 - 2 grip``.
+        """The displacement towards ``target`` and, for a free gripper, -1 (close the
+        fingers) where ``grip > 1/2``, else +1 (open them): the teacher commands 0 or 1.
 
         Returns
         -------
@@ -96,7 +97,7 @@ class GoalEnvAdapter(Adapter):
         """
         move = displacement(target, entries["ee"], self.SCALE)
         if entries["free_gripper"][0]:
-            move = np.append(move, 1.0 - 2.0 * float(np.clip(grip, 0.0, 1.0)))
+            move = np.append(move, -1.0 if grip > 0.5 else 1.0)
         return move.astype(np.float32)
 
     def success(self, info: dict) -> bool:

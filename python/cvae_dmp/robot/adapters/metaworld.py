@@ -231,12 +231,12 @@ class MetaWorldAdapter(Adapter):
         It reads ``entries["raw"]``; its action ``a`` becomes the target
         ``ee + clip(a[:3], -1, 1) / GAIN``, which :meth:`action` turns back into the hand
         displacement the environment would have clipped ``a`` to, and the grip
-        ``1.0 if a[3] > 0 else 0.0``: closed where the expert closes the fingers, open
-        elsewhere. (The affine map ``(a[3] + 1) / 2`` would put the experts' "no effort", 0,
-        used by reach, push and pick-place, at 0.5, the executor's threshold; the learned
-        strokes then close the fingers early: push-v3 0/10, the closed fingers land on the
-        puck.) So the expert runs with efforts -1 / +1 where it commands 0 / 0.6: its success
-        is measured that way.
+        ``(clip(a[3], -1, 1) + 1) / 2``, which :meth:`action` turns back into its effort:
+        the experts run exactly as Meta-World's own, and the recorded grip keeps their
+        efforts (-1 open, 0 none, 0.6 or 1 closing). (Binary grips, closed where the effort
+        was positive, closed the peg-insert-side fingers at full effort, too fast for the
+        descent: the expert itself 18/25, the learned model 5/20 on tuning seeds; with its
+        0.6 the expert 23/25, the model 20/20.)
         """
         self._check(task)
         expert = getattr(_import("metaworld.policies"), POLICIES[task])()
@@ -246,6 +246,6 @@ class MetaWorldAdapter(Adapter):
                 warnings.filterwarnings("ignore", message="Constant", category=UserWarning)
                 act = np.asarray(expert.get_action(entries["raw"]), dtype=np.float64)
             act = np.clip(act, -1.0, 1.0)
-            return entries["ee"] + act[:3] / GAIN, float(act[3] > 0.0)
+            return entries["ee"] + act[:3] / GAIN, float((act[3] + 1.0) / 2.0)
 
         return policy
