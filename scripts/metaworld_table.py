@@ -7,9 +7,11 @@ the same executor (``cvae-dmp robot --env mt10``). Then the same with ``--few`` 
 task, the learned model and the single-demo row only. It writes ``<out>/mt10.json`` and
 ``<out>/mt10_<few>demos.json`` (the ``cvae-dmp robot --env mt10 --method ...`` JSON plus the
 recording and training times), ``<out>/mt10.md`` (the table of the docs) and a figure of
-executed hand paths per task in ``--figures``.
+executed hand paths per task in ``--figures``. ``--time-training`` only records and trains
+(both demo counts) and prints their times, for a machine that runs nothing else.
 
     python scripts/metaworld_table.py --episodes 50
+    python scripts/metaworld_table.py --time-training
 """
 
 from __future__ import annotations
@@ -19,6 +21,7 @@ import json
 import time
 from pathlib import Path
 
+from cvae_dmp.model import CVAEDMP
 from cvae_dmp.robot.demos import record_many
 from cvae_dmp.robot.runner import DEMO_SEED, FAMILY_ENVS, fit_skills, run_group
 from cvae_dmp.robot.skills import split_strokes
@@ -38,9 +41,17 @@ def main() -> None:
     parser.add_argument(
         "--table-only", action="store_true", help="only rewrite mt10.md from the JSON there"
     )
+    parser.add_argument(
+        "--time-training", action="store_true", help="only time recording and training"
+    )
     parser.add_argument("--out", default="results/metaworld")
     parser.add_argument("--figures", default="docs/figures/metaworld")
     args = parser.parse_args()
+    if args.time_training:
+        for per_task in (args.per_task, args.few):
+            timing = _train(per_task)[1]
+            print(json.dumps({"per_task": per_task, **timing}))
+        return
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     if not args.table_only:
@@ -60,23 +71,21 @@ def _run(
     per_task: int, methods: tuple[str, ...], episodes: int, seed: int, figures: str | None
 ) -> dict:
     """Record, train and run ``methods`` on every MT10 task; the result with its timings."""
+    model, timing = _train(per_task)
+    results = run_group("mt10", methods, episodes, seed, model, render_dir=figures, progress=True)
+    return {"env": "mt10", "per_task": per_task, **timing, "methods": results}
+
+
+def _train(per_task: int) -> tuple[CVAEDMP, dict]:
+    """The model of ``per_task`` expert demos per MT10 task, with the counts and times."""
     begin = time.perf_counter()
     demos = record_many(FAMILY_ENVS["metaworld"], per_task, DEMO_SEED, progress=True)
     strokes = split_strokes(demos)
     record_s = time.perf_counter() - begin
     begin = time.perf_counter()
     model = fit_skills(strokes, progress=True)
-    train_s = time.perf_counter() - begin
-    results = run_group("mt10", methods, episodes, seed, model, render_dir=figures, progress=True)
-    return {
-        "env": "mt10",
-        "per_task": per_task,
-        "demos": len(demos),
-        "strokes": len(strokes),
-        "record_s": record_s,
-        "train_s": train_s,
-        "methods": results,
-    }
+    timing = {"demos": len(demos), "strokes": len(strokes), "record_s": record_s}
+    return model, {**timing, "train_s": time.perf_counter() - begin}
 
 
 def _table(out: Path, args: argparse.Namespace) -> str:
