@@ -320,3 +320,19 @@ def test_augment_follows_the_demos_variety(data: Dataset) -> None:
     assert one == pytest.approx(deviation(demo), rel=1e-9)
     with pytest.raises(ValueError, match="labels"):
         augment(near, config, 2, 0.1, spread=0.5)
+
+
+def test_a_restart_starts_from_perturbed_layers(model: CVAEDMP) -> None:
+    from cvae_dmp.model.finetune import _RESTART_NOISE, _perturbed
+
+    untuned = model.force_decoder.layer_copies(3, model.config.finetune_frozen)
+    first = _perturbed(untuned, torch.Generator().manual_seed(1))
+    again = _perturbed(untuned, torch.Generator().manual_seed(1))
+    other = _perturbed(untuned, torch.Generator().manual_seed(2))
+    for (w, b), (w1, b1), (w2, b2), (w3, _) in zip(untuned, first, again, other, strict=True):
+        torch.testing.assert_close(b1, b2, rtol=0, atol=0)
+        assert w1.shape == w.shape and b1.shape == b.shape and w1.requires_grad
+        torch.testing.assert_close(w1, w2, rtol=0, atol=0)  # seeded: reproducible
+        assert not torch.equal(w1, w3)
+        moved = (w1 - w).detach().std(correction=0) / w.detach().std(correction=0)
+        assert 0.8 * _RESTART_NOISE < float(moved) < 1.2 * _RESTART_NOISE

@@ -103,10 +103,10 @@ class ModelConfig:
         RMS spread, and never by more than ``augment_k`` gives (see
         :func:`cvae_dmp.model.augment`); None for the paper's fixed ``k``.
     calibrate_prior : bool
-        After training, shrink the prior's ``z`` per task (never widen it) so that the
-        generated trajectories vary at most as much as the task's demonstrations (tasks
-        with two or more); near-identical demonstrations then give near-identical
-        trajectories.
+        After training, scale the prior's ``z`` per task (shrink it, or widen it by at most
+        4) so that the generated trajectories vary as much as the task's demonstrations
+        (tasks with two or more); near-identical demonstrations then give near-identical
+        trajectories, varied ones varied trajectories.
     task_scale : bool
         Fit the paper's per-task, per-dimension force scale ``s`` (exactly, from two rollouts
         of the task's mean-latent force). Off by default: with a phase that fades, the

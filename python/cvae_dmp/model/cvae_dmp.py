@@ -102,6 +102,12 @@ class FinetuneResult:
     restarts: np.ndarray
 
 
+#: The most the prior's ``z`` is widened by (:attr:`ModelConfig.calibrate_prior`). Digits 0
+#: and 8 of the MNIST strokes need it (at 1 their generations varied a third as much as
+#: their demos); the cap keeps a decoder that ignores its latent from being driven far out.
+MAX_LATENT_SCALE = 4.0
+
+
 class CVAEDMP:
     """Multi-task imitation: a conditional VAE over the forcing term of a DMP.
 
@@ -318,14 +324,15 @@ class CVAEDMP:
         return torch.where(usable, (goal - base) / torch.where(usable, gain, 1.0), 1.0)
 
     def _fit_latent_scale(self, dataset: Dataset, n_per_demo: int = 10) -> torch.Tensor:
-        """Per task, the factor ``<= 1`` on the prior's ``z`` that keeps the generated spread
-        at most the demonstrations' own.
+        """Per task, the factor on the prior's ``z`` (at most :data:`MAX_LATENT_SCALE`) that
+        makes the generated spread the demonstrations' own.
 
         The spread (:func:`~cvae_dmp.model.augment.canonical_spread`) of ``n_per_demo``
         trajectories per demonstration, at the demonstrations' starts and goals and from a
         generator of its own (seed + 1), is compared with theirs; the factor is shrunk by
-        their ratio three times (the spread is not quite linear in it). Tasks with a single
-        demonstration keep 1 (their variety is the augmentation's, ``augment_k``).
+        their ratio three times (the spread is not quite linear in it), shrinking or
+        widening. Tasks with a single demonstration keep 1 (their variety is the
+        augmentation's, ``augment_k``).
 
         Returns
         -------
@@ -348,7 +355,8 @@ class CVAEDMP:
                     force = decoder(float(scale[index]) * noise, tasks)
                     y = to_trajectory(force, tasks, start, frame).numpy()
                 got = canonical_spread(y, self.dmp)
-                scale[index] = min(1.0, float(scale[index]) * wanted / got) if got > 0 else 1.0
+                widened = float(scale[index]) * wanted / got if got > 0 else 1.0
+                scale[index] = min(MAX_LATENT_SCALE, widened)
         return scale
 
     # ---------------------------------------------------------------- generation

@@ -23,6 +23,11 @@ Layers = list[tuple[torch.Tensor, torch.Tensor]]
 #: A trajectory that missed by at most this many tolerances is a near miss: the first
 #: recovery round polishes it from where it stopped instead of restarting it.
 _NEAR = 10.0
+#: A restart starts from the untuned layers plus Gaussian noise of this many standard
+#: deviations of each weight and bias tensor: from the untuned layers themselves every round
+#: ended in the same local minimum (a digit-1 stroke of the MNIST strokes stuck at 0.0065
+#: through 4 rounds; at 0.1 too; at 0.5 it converged in the first).
+_RESTART_NOISE = 0.5
 
 
 @dataclass(frozen=True)
@@ -251,7 +256,9 @@ def finetune_decoder(
     ``r * config.finetune_smoothing`` in round ``r``: a soft minimum over the samples gives
     every nearby sample a gradient, so a via-point whose nearest point is the fixed start
     still pulls), then ``(r + 1) * steps`` steps on the exact loss and ``steps`` more at a
-    tenth of the learning rate. A round's result replaces the previous one where it brings
+    tenth of the learning rate; each restart starts from another point, the untuned layers
+    perturbed by noise (:data:`_RESTART_NOISE`, seeded by ``config.seed`` and the round).
+    A round's result replaces the previous one where it brings
     the via-points closer.
 
     Parameters
@@ -323,7 +330,9 @@ def finetune_decoder(
         ):
             if len(rows) == 0:
                 continue
-            layers = decoder.layer_copies(len(rows), frozen) if layers is None else layers
+            if layers is None:
+                noise = torch.Generator().manual_seed(config.seed + round_)
+                layers = _perturbed(decoder.layer_copies(len(rows), frozen), noise)
             y_new, distance_new = tune(rows, layers, kind)
             better = distance_new.amax(1) < distance[rows].amax(1)
             y[rows[better]], distance[rows[better]] = y_new[better], distance_new[better]
@@ -331,6 +340,21 @@ def finetune_decoder(
     with torch.no_grad():
         loss = finetune_loss(y, initial, goal, via, config.finetune_weights)
     return FinetuneOutcome(y, loss, distance, _converged(y, goal, distance, tolerance), restarts)
+
+
+def _perturbed(layers: Layers, generator: torch.Generator) -> Layers:
+    """Trainable ``layers`` plus noise of :data:`_RESTART_NOISE` standard deviations of each
+    tensor (a tensor without spread is kept)."""
+    out = []
+    for pair in layers:
+        noisy = []
+        for tensor in pair:
+            with torch.no_grad():
+                draw = torch.randn(tensor.shape, generator=generator, dtype=tensor.dtype)
+                moved = tensor + _RESTART_NOISE * tensor.std(correction=0) * draw
+            noisy.append(moved.requires_grad_(True))
+        out.append(tuple(noisy))
+    return out
 
 
 def _select(layers: Layers, rows: torch.Tensor) -> Layers:
