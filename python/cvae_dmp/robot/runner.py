@@ -38,7 +38,7 @@ from cvae_dmp.robot.adapters import GROUPS, MT10_TASKS, Adapter, resolve
 from cvae_dmp.robot.demos import record_many
 from cvae_dmp.robot.executor import Executor
 from cvae_dmp.robot.skills import METHODS, Skill, plan_strokes, split_strokes
-from cvae_dmp.robot.tasks import spec_for
+from cvae_dmp.robot.tasks import TaskSpec, spec_for
 
 __all__ = [
     "ALL_METHODS",
@@ -186,8 +186,21 @@ def run_methods(
     """
     _check_methods(methods)
     _check_buildable(env)
-    if model is None and any(m != "scripted" for m in methods):
+    if model is None and _needs_model(methods):
         model = train_skills(family_of(env), model_seed=model_seed, progress=progress)
+    return _side_by_side(env, methods, episodes, seed, model, render_dir, progress)
+
+
+def _side_by_side(
+    env: str,
+    methods: Sequence[str],
+    episodes: int,
+    seed: int,
+    model: CVAEDMP | None,
+    render_dir: str | Path | None,
+    progress: bool,
+) -> dict[str, dict[str, Any]]:
+    """:func:`run_methods` once its inputs are checked and its model trained."""
     results, paths = {}, {}
     for method in methods:
         results[method], paths[method] = _run(env, episodes, seed, model, method, progress)
@@ -250,18 +263,16 @@ def run_group(
         )
     chosen = tuple(task for task in members if task in chosen)
     _check_buildable(chosen[0])
-    if model is None and any(m != "scripted" for m in methods):
-        model = train_skills(family_of(chosen[0]), model_seed=model_seed, progress=progress)
-    if model is not None and any(m != "scripted" for m in methods):
-        if model.demonstrations is None:
-            raise ValueError("model: it keeps no demonstrations (train it on `cvae-dmp demos`)")
+    if _needs_model(methods):
+        if model is None:
+            model = train_skills(family_of(chosen[0]), model_seed=model_seed, progress=progress)
         for task in chosen:
-            Skill.learn(model.demonstrations, spec_for(resolve(task)[1]))
+            _skill(model, spec_for(resolve(task)[1]))
     begin = time.perf_counter()
     per_task = {}
     for task in tqdm(chosen, desc=f"robot {group}", disable=not progress):
         render = None if render_dir is None else Path(render_dir) / task
-        per_task[task] = run_methods(task, methods, episodes, seed, model, render, progress)
+        per_task[task] = _side_by_side(task, methods, episodes, seed, model, render, progress)
     seconds = time.perf_counter() - begin
     return {
         method: {
@@ -331,6 +342,24 @@ def _check_buildable(env: str) -> None:
     adapter.make(task).close()
 
 
+def _needs_model(methods: Sequence[str]) -> bool:
+    """Whether a method other than ``scripted`` (the expert) is run."""
+    return any(method != "scripted" for method in methods)
+
+
+def _skill(model: CVAEDMP | None, spec: TaskSpec) -> Skill:
+    """The skill of ``spec`` learned from the model's demonstrations.
+
+    Raises
+    ------
+    ValueError
+        For a model without demonstrations or without the task's strokes.
+    """
+    if model is None or model.demonstrations is None:
+        raise ValueError("model: it keeps no demonstrations (train it on `cvae-dmp demos`)")
+    return Skill.learn(model.demonstrations, spec)
+
+
 def _check_methods(methods: Sequence[str]) -> None:
     """Raise ValueError unless ``methods`` are some of :data:`ALL_METHODS`."""
     unknown = [m for m in methods if m not in ALL_METHODS]
@@ -359,9 +388,7 @@ def _run(
     spec.check_entries(scenes[0], f"the {adapter.family} environment {env!r}")
     skill, plan, plan_s = None, None, 0.0
     if method != "scripted":
-        if model is None or model.demonstrations is None:
-            raise ValueError("model: it keeps no demonstrations (train it on `cvae-dmp demos`)")
-        skill = Skill.learn(model.demonstrations, spec)
+        skill = _skill(model, spec)
         started = time.perf_counter()
         plan = plan_strokes(method, skill, scenes, model) if method in METHODS else None
         plan_s = time.perf_counter() - started
