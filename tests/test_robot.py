@@ -13,7 +13,8 @@ from cvae_dmp import CVAEDMP, Dataset, DMPConfig, rollout
 from cvae_dmp.cli import main
 from cvae_dmp.model import ModelConfig
 from cvae_dmp.robot import ENV_IDS
-from cvae_dmp.robot.demos import MOVED, REST_SPEED, motion_onset, record_many
+from cvae_dmp.robot.adapters import resolve
+from cvae_dmp.robot.demos import MOVED, REST_SPEED, motion_onset, record_many, run_episode
 from cvae_dmp.robot.executor import Executor
 from cvae_dmp.robot.runner import ALL_METHODS, run_episodes, run_methods
 from cvae_dmp.robot.skills import METHODS, Skill, plan_strokes, scene_frame, split_strokes
@@ -95,6 +96,36 @@ def test_pick_place_success_is_the_distance_alone():
     env.close()
 
 
+# ------------------------------------------------------------------ the recorder
+
+
+def _demo(linger: int) -> tuple[np.ndarray, dict, bool, float]:
+    """A teacher push on one seed, ``linger`` ticks past success, and the cube's final distance
+    to the goal."""
+    adapter, task = resolve("push")
+    env = adapter.make(task)
+    try:
+        path, context, success = run_episode(
+            adapter, task, env, adapter.expert(task), 100_003, linger=linger
+        )
+        cube, goal = env.unwrapped.cube_position(), env.unwrapped.goal
+    finally:
+        env.close()
+    return path, context, success, float(np.linalg.norm(cube - goal))
+
+
+def test_a_demonstration_goes_on_past_the_first_success():
+    edge, edge_context, edge_success, edge_distance = _demo(0)
+    path, context, success, distance = _demo(3)
+    assert edge_success and success
+    assert edge_distance < 0.05  # the push env's success radius: it stopped on reaching it
+    assert len(path) == len(edge) + 3 and context["steps"][0] == edge_context["steps"][0] + 3
+    np.testing.assert_array_equal(path[: len(edge) - 1], edge[:-1])  # the same episode
+    assert distance != edge_distance  # the scene went on after the success
+    with pytest.raises(ValueError, match="linger"):
+        _demo(-1)
+
+
 # ------------------------------------------------------------------ specs and strokes
 
 
@@ -164,10 +195,13 @@ def test_split_strokes_cuts_each_demo_at_its_events(demos, strokes):
             assert ticks == pytest.approx(steps)
     # The grasp stroke ends open (up to the resampling of the tick where the command
     # changes), the next one closes: the grip changes inside a stroke of its own.
-    grasp = strokes.trajectories[strokes.labels == strokes.task_index("pick_place:0")]
+    rows = strokes.labels == strokes.task_index("pick_place:0")
+    grasp, ticks = strokes.trajectories[rows], strokes.context["ticks"][rows, 0]
     closing = strokes.trajectories[strokes.labels == strokes.task_index("pick_place:1")]
-    np.testing.assert_array_equal(grasp[:, :-2, 3], 0.0)
-    assert grasp[:, -1, 3].max() < 0.5
+    for stroke, tick_count in zip(grasp, ticks, strict=True):
+        last_tick = int(np.ceil((len(stroke) - 1) / tick_count)) + 1  # samples of its last tick
+        np.testing.assert_array_equal(stroke[:-last_tick, 3], 0.0)
+    assert grasp[:, :, 3].max() < 0.5
     np.testing.assert_array_equal(closing[:, -1, 3], 1.0)
 
 

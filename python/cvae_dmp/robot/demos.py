@@ -4,9 +4,11 @@ Each episode runs the expert (by default the adapter's, :meth:`~cvae_dmp.robot.a
 Adapter.expert`) in closed loop through the environment's adapter. Per tick it records the
 end-effector position (the reset observation first, then after each step where the adapter
 says the hand is demonstrated to be: :meth:`~cvae_dmp.robot.adapters.Adapter.demonstrated`,
-the observed hand, or Meta-World's setpoint)
-and the gripper command in [0, 1] (1 closes) issued from it; the last sample, the state at
-success, keeps the last command. The ``(x, y, z, grip)`` path is resampled in time to
+the observed hand, or Meta-World's setpoint) and the gripper command in [0, 1] (1 closes)
+issued from it; the last sample keeps the last command. The expert goes on for
+:data:`LINGER` ticks after its first success, while the object comes to rest, so the last
+stroke learned from a demonstration does not end, and is not timed, at the moment the object
+crossed the success radius. The ``(x, y, z, grip)`` path is resampled in time to
 ``n_steps`` samples (linear interpolation over the tick index). Failed episodes are
 skipped. Each demonstration keeps its context: the ``object`` and ``goal`` positions of
 the reset observation and ``steps``, the number of ticks it took.
@@ -28,6 +30,7 @@ from cvae_dmp.robot.teacher import Policy
 __all__ = [
     "CONTEXT",
     "DEFAULT_PER_TASK",
+    "LINGER",
     "MOVED",
     "REST_SPEED",
     "motion_onset",
@@ -46,6 +49,10 @@ CONTEXT: dict[str, int] = {
     "grip_changes": 1,
     "steps": 1,
 }
+#: Ticks a demonstration goes on after the first success (within the steps limit). Measured
+#: with the learned push on tuning seeds 1000-1199: 0 ticks 96.5%, 3 ticks 99% on ours,
+#: 97% / 96.5% on panda-gym's; MT10 unchanged (99.5% on variations 50000-50019).
+LINGER = 3
 #: The object counts as moved once it is this far (m) from where it last rested.
 MOVED = 0.005
 #: The object rests in a tick where it moves less than this (m per tick): a Meta-World peg
@@ -88,9 +95,18 @@ def motion_onset(positions: np.ndarray) -> int | None:
 
 
 def run_episode(
-    adapter: Adapter, task: str, env: gymnasium.Env, policy: Policy, seed: int
+    adapter: Adapter,
+    task: str,
+    env: gymnasium.Env,
+    policy: Policy,
+    seed: int,
+    linger: int = LINGER,
 ) -> tuple[np.ndarray, dict[str, np.ndarray], bool]:
     """One closed-loop episode of ``policy`` in ``env``, reset with ``seed``.
+
+    It ends ``linger`` ticks after the first success (a termination on success is passed
+    over: ours and panda-gym's environments step on after it), at the steps limit, on
+    truncation, or on a termination before any success.
 
     Parameters
     ----------
@@ -102,6 +118,8 @@ def run_episode(
     policy : Policy
         A fresh policy: entries -> (end-effector target (3,), grip in [0, 1]).
     seed : int
+    linger : int
+        Ticks recorded after the first success, at least 0.
 
     Returns
     -------
@@ -116,21 +134,33 @@ def run_episode(
         the lift of a grasp), ``grip_changes`` (1,) the fraction of the tick
         before the gripper command first changed (1 if never), ``steps`` (1,) = T.
     success : bool
+        Whether the episode succeeded at some tick.
+
+    Raises
+    ------
+    ValueError
+        For ``linger < 0``.
     """
+    if linger < 0:
+        raise ValueError(f"linger: expected >= 0, got {linger}")
     obs, info = env.reset(seed=seed)
     entries = adapter.read(obs)
     context = {"object": entries["object"], "goal": entries["goal"]}
     positions, grips, objects = [entries["ee"]], [], [entries["object"]]
-    success, limit = adapter.success(info), adapter.max_steps(task)
-    while not success and len(grips) < limit:
+    limit = adapter.max_steps(task)
+    since = 0 if adapter.success(info) else None  # ticks since the first success
+    while len(grips) < limit and (since is None or since < linger):
         target, grip = policy(entries)
         grips.append(float(np.clip(grip, 0.0, 1.0)))
         obs, _, terminated, truncated, info = env.step(adapter.action(entries, target, grip))
         before, entries = entries, adapter.read(obs)
         positions.append(adapter.demonstrated(before, target, entries))
         objects.append(entries["object"])
-        success = adapter.success(info)
-        if terminated or truncated:
+        if since is not None:
+            since += 1
+        elif adapter.success(info):
+            since = 0
+        if truncated or (terminated and since is None):
             break
     grips.append(grips[-1] if grips else 0.0)
     path = np.column_stack([np.array(positions), np.array(grips)])
@@ -141,7 +171,7 @@ def run_episode(
     change = (changed[0] - 1) / max(ticks, 1) if changed.size else 1.0
     context["grip_changes"] = np.array([max(change, 0.0)])
     context["steps"] = np.array([float(ticks)])
-    return path, context, success
+    return path, context, since is not None
 
 
 def record(

@@ -47,6 +47,10 @@ class Executor:
         their ticks together.
     lag : float
         The phase waits while the hand is farther than this from the DMP position (m).
+        Chosen on tuning seeds 1000-1199 over both table-top families and Meta-World's
+        MT10 (variations 50000-50019): 0.01 / 0.015 / 0.02 gave push (ours) 98% / 96.5% /
+        87%, reach (ours) 98.8% / 99.5% / 98.8%, peg-insert-side 30% / 100% / 100%
+        (the mocap hand trails its pressed setpoint by 1.3-1.9 cm).
     patience : int
         Ticks in a row the phase waits at most.
     """
@@ -57,7 +61,7 @@ class Executor:
         skill: Skill,
         scene: Entries,
         ends: Sequence[int] | None = None,
-        lag: float = 0.02,
+        lag: float = 0.015,
         patience: int = 3,
     ) -> None:
         strokes = [np.asarray(s, dtype=np.float64) for s in strokes]
