@@ -121,7 +121,7 @@ def add_demos_parser(subparsers: argparse._SubParsersAction) -> None:
         :func:`run_demos`.
     """
     from cvae_dmp.robot.adapters import ENV_NAMES, GROUPS
-    from cvae_dmp.robot.demos import DEFAULT_PER_TASK
+    from cvae_dmp.robot.demos import DEFAULT_PER_TASK, LINGER
 
     parser = subparsers.add_parser(
         "demos",
@@ -149,6 +149,12 @@ def add_demos_parser(subparsers: argparse._SubParsersAction) -> None:
         help="seed of the first episode (evaluated seeds lie below 100000)",
     )
     parser.add_argument("--steps", type=int, default=100, help="samples per demonstration")
+    parser.add_argument(
+        "--linger",
+        type=int,
+        default=LINGER,
+        help="ticks recorded after an episode's first success",
+    )
     parser.add_argument("--out", required=True, help="the .npz file to write")
     parser.set_defaults(run=run_demos)
 
@@ -159,8 +165,8 @@ def run_demos(args: argparse.Namespace) -> None:
     Raises
     ------
     ValueError
-        For an unknown env or group name, two envs of one task, an ``--out`` without ``.npz`` or
-        when no episode succeeds (nothing is written).
+        For an unknown env or group name, two envs of one task, an ``--out`` without ``.npz``, a
+        negative ``--linger`` or when no episode succeeds (nothing is written).
     """
     from cvae_dmp.robot.adapters import expand
     from cvae_dmp.robot.demos import record_many
@@ -172,7 +178,9 @@ def run_demos(args: argparse.Namespace) -> None:
         raise ValueError(f"--out {args.out}: expected a .npz file")
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        demos = record_many(names, args.per_task, args.seed, args.steps, progress=True)
+        demos = record_many(
+            names, args.per_task, args.seed, args.steps, progress=True, linger=args.linger
+        )
         dataset = split_strokes(demos)
     for warning in caught:
         print(f"cvae-dmp demos: {warning.message}", file=sys.stderr)

@@ -181,6 +181,7 @@ def record(
     n_steps: int = 100,
     policy: Callable[[str], Policy] | None = None,
     progress: bool = False,
+    linger: int = LINGER,
 ) -> Dataset:
     """Successful expert demonstrations of one environment.
 
@@ -205,6 +206,8 @@ def record(
         Meta-World's experts).
     progress : bool
         Show a progress bar.
+    linger : int
+        Ticks recorded after each episode's first success (:func:`run_episode`).
 
     Returns
     -------
@@ -217,8 +220,8 @@ def record(
     Raises
     ------
     ValueError
-        For an unknown env name, ``per_task < 1``, ``n_steps < 2``, or if no episode
-        succeeds.
+        For an unknown env name, ``per_task < 1``, ``n_steps < 2``, ``linger < 0``, or if no
+        episode succeeds.
     """
     adapter, task = resolve(env_name)
     wanted = DEFAULT_PER_TASK if per_task is None else int(per_task)
@@ -226,6 +229,8 @@ def record(
         raise ValueError(f"per_task: expected >= 1, got {per_task}")
     if n_steps < 2:
         raise ValueError(f"n_steps: expected >= 2, got {n_steps}")
+    if linger < 0:
+        raise ValueError(f"linger: expected >= 0, got {linger}")
     make_policy = adapter.expert if policy is None else policy
     tries = 2 * wanted + 10
     paths, contexts, failed = [], [], []
@@ -236,7 +241,7 @@ def record(
         env = adapter.make(task)  # fresh: an episode depends on its seed alone
         try:
             path, context, success = run_episode(
-                adapter, task, env, make_policy(task), episode_seed
+                adapter, task, env, make_policy(task), episode_seed, linger
             )
         finally:
             env.close()
@@ -269,6 +274,7 @@ def record_many(
     n_steps: int = 100,
     policy: Callable[[str], Policy] | None = None,
     progress: bool = False,
+    linger: int = LINGER,
 ) -> Dataset:
     """Demonstrations of several environments in one data set, one task per environment.
 
@@ -278,7 +284,7 @@ def record_many(
         Env names whose tasks differ (e.g. ``["reach", "push", "pick_place"]`` or
         ``["panda-reach", "panda-push"]``); each is recorded by :func:`record` from
         ``seed``.
-    per_task, seed, n_steps, policy, progress
+    per_task, seed, n_steps, policy, progress, linger
         As for :func:`record`.
 
     Returns
@@ -297,7 +303,7 @@ def record_many(
     tasks = [resolve(name)[1] for name in env_names]
     if len(set(tasks)) != len(tasks):
         raise ValueError(f"env_names: {list(env_names)} repeat a task ({tasks})")
-    parts = [record(name, per_task, seed, n_steps, policy, progress) for name in env_names]
+    parts = [record(name, per_task, seed, n_steps, policy, progress, linger) for name in env_names]
     return Dataset(
         np.concatenate([part.trajectories for part in parts]),
         np.concatenate([np.full(len(part), k, dtype=np.int64) for k, part in enumerate(parts)]),
