@@ -50,8 +50,9 @@ CONTEXT: dict[str, int] = {
     "steps": 1,
 }
 #: Ticks a demonstration goes on after the first success (within the steps limit). Measured
-#: with the learned push on tuning seeds 1000-1199: 0 ticks 96.5%, 3 ticks 99% on ours,
-#: 97% / 96.5% on panda-gym's; MT10 unchanged (99.5% on variations 50000-50019).
+#: with the learned push and the executor's 1.5 cm wait on tuning seeds 1000-1199: 0 ticks
+#: 96.5%, 3 ticks 99% on ours, 97% / 96.5% on panda-gym's; MT10 unchanged (99.5% on
+#: variations 50000-50019).
 LINGER = 3
 #: The object counts as moved once it is this far (m) from where it last rested.
 MOVED = 0.005
