@@ -253,8 +253,6 @@ def test_a_skill_learns_where_its_strokes_end_in_the_scene_frame():
 
 
 def _scene(seed: int, env: str = "push") -> dict[str, np.ndarray]:
-    from cvae_dmp.robot.adapters import resolve
-
     adapter, task = resolve(env)
     environment = adapter.make(task)
     try:
@@ -305,11 +303,18 @@ def test_the_model_method_needs_a_model_of_the_strokes(model):
         plan_strokes("teleport", skill, [_scene(1)], model)
 
 
+def _executor(model: CVAEDMP, method: str, env: str = "push", **settings):
+    """The skill of ``env``'s task, its scene of seed 3, the chain ``method`` plans there and
+    an executor of it (with ``settings``)."""
+    skill = Skill.learn(model.demonstrations, spec_for(resolve(env)[1]))
+    scene = _scene(3, env)
+    plan = plan_strokes(method, skill, [scene], model)
+    chain = plan.episode(0)
+    return skill, scene, chain, Executor(chain, skill, scene, plan.ends, **settings)
+
+
 def test_the_executor_plays_the_chain_at_the_demo_pace_and_follows_a_moving_goal(model):
-    skill = Skill.learn(model.demonstrations, spec_for("push"))
-    scene = _scene(3)
-    chain = plan_strokes("straight-line-waypoints", skill, [scene], model).episode(0)
-    executor = Executor(chain, skill, scene)
+    skill, scene, chain, executor = _executor(model, "straight-line-waypoints")
     entries = dict(scene)
     targets = []
     for _ in range(int(skill.ticks.sum()) + 3):
@@ -341,10 +346,7 @@ def _turned(entries: dict[str, np.ndarray], angle: float, keys=("ee", "object"))
 
 
 def test_the_executor_turns_the_push_with_the_cube_to_goal_line(model):
-    skill = Skill.learn(model.demonstrations, spec_for("push"))
-    scene = _scene(3)
-    chain = plan_strokes("model", skill, [scene], model).episode(0)
-    executor = Executor(chain, skill, scene)
+    skill, scene, _, executor = _executor(model, "model")
     entries = dict(scene)
     for _ in range(int(skill.ticks[0]) + 2):  # into the push stroke, the hand following
         target, _ = executor(entries)
@@ -365,9 +367,7 @@ def test_the_executor_turns_the_push_with_the_cube_to_goal_line(model):
         entries = {**entries, "ee": target}
     # Pick and place carries the cube (its spec does not follow): in the carry to the goal,
     # a cube off the line turns nothing.
-    carry = Skill.learn(model.demonstrations, spec_for("pick_place"))
-    entries = _scene(3, "pick_place")
-    executor = Executor(plan_strokes("model", carry, [entries], model).episode(0), carry, entries)
+    carry, entries, _, executor = _executor(model, "model", "pick_place")
     for _ in range(int(carry.ticks[:2].sum()) + 3):
         target, _ = executor(entries)
         entries = {**entries, "ee": target}
@@ -380,10 +380,7 @@ def test_the_executor_turns_the_push_with_the_cube_to_goal_line(model):
 
 
 def test_the_executor_waits_for_a_lagging_arm_but_not_forever(model):
-    skill = Skill.learn(model.demonstrations, spec_for("reach"))
-    scene = _scene(3, "reach")
-    plan = plan_strokes("straight-line", skill, [scene], model)
-    executor = Executor(plan.episode(0), skill, scene, plan.ends, lag=0.02, patience=3)
+    _, scene, _, executor = _executor(model, "straight-line", "reach", lag=0.02, patience=3)
     stuck = dict(scene)  # the hand never moves
     ks = []
     for _ in range(8):
