@@ -303,6 +303,30 @@ def test_the_model_method_needs_a_model_of_the_strokes(model):
         plan_strokes("teleport", skill, [_scene(1)], model)
 
 
+def test_a_model_conditioned_on_the_scene_plans_with_its_entries(strokes, tmp_path, capsys):
+    dmp = DMPConfig(n_dims=4, n_steps=strokes.n_steps, scaling="upright")
+    config = ModelConfig(epochs=4, augment_per_demo=3, context=("object", "goal"))
+    model = CVAEDMP(config, dmp).fit(strokes, progress=False)
+    skill = Skill.learn(model.demonstrations, spec_for("push"))
+    scenes = [_scene(1), _scene(2)]
+    planned = plan_strokes("model", skill, scenes, model).strokes[0]
+    scene = scenes[0]
+    start = np.append(scene["ee"], skill.grips[0])
+    goal = skill.goal(0, scene, scene_frame(scene, skill.spec))
+    for own in (0, 1):  # the first scene's stroke, generated with each scene's context
+        context = {name: scenes[own][name] for name in ("object", "goal")}
+        alone = model.generate("push:0", start, goal, sample=False, context=context).positions
+        gap = np.abs(alone[0] - planned[0]).max()
+        assert gap < 1e-6 if own == 0 else gap > 1e-4
+    lacking = [{k: v for k, v in scene.items() if k != "goal"} for scene in scenes]
+    with pytest.raises(ValueError, match=r"context entries \['goal'\], which the scenes lack"):
+        plan_strokes("model", skill, lacking, model)
+    model.save(tmp_path / "m.pt")
+    argv = ["robot", "--env", "push", "--episodes", "1", "--model", str(tmp_path / "m.pt")]
+    assert main([*argv, "--context", "object"]) == 2
+    assert "--context: only for the model trained here" in capsys.readouterr().err
+
+
 def _executor(model: CVAEDMP, method: str, env: str = "push", **settings):
     """The skill of ``env``'s task, its scene of seed 3, the chain ``method`` plans there and
     an executor of it (with ``settings``)."""

@@ -179,7 +179,12 @@ def _config(args: argparse.Namespace) -> ModelConfig:
         for name in ("epochs", "batch_size", "max_steps", "augment_per_demo", "finetune_steps")
         if getattr(args, name) is not None
     }
-    return replace(ModelConfig(), seed=args.seed, **changes)
+    return replace(ModelConfig(), seed=args.seed, context=tuple(args.context), **changes)
+
+
+def _context(args: argparse.Namespace) -> dict[str, list[float]] | None:
+    """The ``--context`` values of generate / finetune, or None."""
+    return None if not args.context else dict(args.context)
 
 
 def _check_goals(goals: int) -> None:
@@ -240,7 +245,9 @@ def _train(args: argparse.Namespace) -> None:
 def _generate(args: argparse.Namespace) -> None:
     model = _load_model(args.model)
     out = _output(args.out)
-    result = model.generate(args.task, args.start, args.goal, n=args.n, sample=not args.mean)
+    result = model.generate(
+        args.task, args.start, args.goal, n=args.n, sample=not args.mean, context=_context(args)
+    )
     _write_trajectories(result.positions, result.tasks, out)
     print(f"wrote {len(result)} trajectories of task {args.task} to {out}")
 
@@ -249,7 +256,9 @@ def _finetune(args: argparse.Namespace) -> None:
     model = _load_model(args.model)
     out = _output(args.out)
     source = None if args.task == "auto" else args.task
-    result = model.finetune(source, args.start, args.goal, via_points=args.via)
+    result = model.finetune(
+        source, args.start, args.goal, via_points=args.via, context=_context(args)
+    )
     tuned: Trajectories = result.trajectories
     _write_trajectories(tuned.positions, tuned.tasks, out)
     distances = ", ".join(f"{d:.2g}" for d in result.via_distance[0])
@@ -357,6 +366,14 @@ def _point(text: str) -> float:
     return value
 
 
+def _context_entry(text: str) -> tuple[str, list[float]]:
+    """``name=v1,v2,...`` as the name and its finite values."""
+    name, equals, values = text.partition("=")
+    if not name or not equals:
+        raise argparse.ArgumentTypeError(f"expected ENTRY=V[,V...], got {text!r}")
+    return name, [_point(value) for value in values.split(",")]
+
+
 def _data_arguments(sub: argparse.ArgumentParser) -> None:
     sub.add_argument("--data", help="file or folder of the data set (not for builtin)")
     sub.add_argument("--format", choices=FORMATS, default="builtin")
@@ -370,6 +387,13 @@ def _model_arguments(sub: argparse.ArgumentParser) -> None:
     sub.add_argument("--max-steps", type=int, help="at most this many Adam steps of training")
     sub.add_argument("--augment-per-demo", type=int, help="augmented samples per demonstration")
     sub.add_argument("--finetune-steps", type=int, help="Adam steps of a via-point fine-tune")
+    sub.add_argument(
+        "--context",
+        nargs="+",
+        default=[],
+        metavar="ENTRY",
+        help="condition on these context entries of the data (.npz) besides the task",
+    )
     sub.add_argument("--seed", type=int, default=0)
 
 
@@ -388,6 +412,13 @@ def _start_goal_arguments(sub: argparse.ArgumentParser) -> None:
     sub.add_argument("--start", type=_point, nargs="+", required=True, help="start point")
     sub.add_argument("--goal", type=_point, nargs="+", required=True, help="goal point")
     sub.add_argument("--out", required=True, help="trajectories to write (.npz or .csv)")
+    sub.add_argument(
+        "--context",
+        type=_context_entry,
+        action="append",
+        metavar="ENTRY=V[,V...]",
+        help="for a model trained with --context: the value of one of its entries (repeat)",
+    )
 
 
 def add_train(commands: argparse._SubParsersAction) -> None:

@@ -79,6 +79,11 @@ class ModelConfig:
         Encoder fully connected width.
     decoder_hidden : tuple of int
         Decoder hidden widths (two: three fully connected layers in all).
+    context : tuple of str
+        Entries of the training data's ``Dataset.context`` that encoder and decoder are
+        conditioned on besides the task (beyond the paper, whose condition is the task
+        alone): each trajectory's entries, standardised, follow the one-hot task. Generation
+        and fine-tune then take the same entries per trajectory. Empty by default.
     epochs, batch_size : int
         Adam epochs over the (augmented) training set, minibatch size.
     max_steps : int
@@ -152,6 +157,7 @@ class ModelConfig:
     channels: tuple[int, ...] = (8, 16)
     encoder_hidden: int = 64
     decoder_hidden: tuple[int, ...] = (64, 128)
+    context: tuple[str, ...] = ()
     epochs: int = 40
     batch_size: int = 512
     max_steps: int = 400
@@ -201,6 +207,14 @@ class ModelConfig:
                 f"ModelConfig.finetune_weights must be three finite numbers >= 0, got {weights}"
             )
         object.__setattr__(self, "finetune_weights", weights)
+        context = self._sequence("context")
+        if not all(isinstance(name, str) and name for name in context) or len(set(context)) != len(
+            context
+        ):
+            raise ConfigError(
+                f"ModelConfig.context must be distinct non-empty entry names, got {context}"
+            )
+        object.__setattr__(self, "context", context)
         reach = _real("max_via_distance", self.max_via_distance)
         if not reach > 0:  # also NaN; inf turns the reach check off explicitly
             raise ConfigError(f"ModelConfig.max_via_distance must be > 0, got {reach}")

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 import os
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, replace
 
@@ -60,6 +60,9 @@ class Trajectories:
     tasks : tuple of str, length n
         The task of each trajectory.
     start, goal : ndarray, shape (n, d)
+    context : ndarray, shape (n, C), or None
+        The context each was generated for (its entries in the order of
+        ``ModelConfig.context``), for a model conditioned on one.
     """
 
     positions: np.ndarray
@@ -67,6 +70,7 @@ class Trajectories:
     tasks: tuple[str, ...]
     start: np.ndarray
     goal: np.ndarray
+    context: np.ndarray | None = None
 
     def __len__(self) -> int:
         return self.positions.shape[0]
@@ -131,6 +135,9 @@ class CVAEDMP:
         The training data set (with its context), kept and saved with the model: the robot
         layer learns the geometry of its tasks from it, and the single-demo baseline replays
         its demonstrations.
+    context_widths : dict of str to int
+        The width of each context entry the model is conditioned on
+        (``ModelConfig.context``, in order); empty without.
     """
 
     def __init__(self, config: ModelConfig | None = None, dmp: DMPConfig | None = None) -> None:
@@ -143,6 +150,7 @@ class CVAEDMP:
         self.task_scale: torch.Tensor | None = None
         self.demonstrations: Dataset | None = None
         self.latent_scale: torch.Tensor | None = None
+        self.context_widths: dict[str, int] = {}
         self._generator = torch.Generator().manual_seed(self.config.seed)
 
     # ------------------------------------------------------------------ training
@@ -170,7 +178,8 @@ class CVAEDMP:
         DataError
             If a task has no trajectories, there is a single training sample (one
             demonstration without augmentation: the force's spread is undefined), a
-            demonstration ends where it starts (a singular frame), or training gives a
+            demonstration ends where it starts (a singular frame), an entry of
+            ``config.context`` is missing from ``dataset.context``, or training gives a
             model that is not finite (then the model stays untrained).
         ConfigError
             If the DMP configuration does not fit the data.
@@ -190,6 +199,12 @@ class CVAEDMP:
                 "sample, whose force spread is undefined; add demonstrations or augmentation"
             )
         dmp = self._dmp_for(dataset)
+        missing = [name for name in cfg.context if name not in dataset.context]
+        if missing:
+            raise DataError(
+                f"dataset: no context entries {missing} to condition on (ModelConfig.context); "
+                f"it has {sorted(dataset.context)}"
+            )
         rng = np.random.default_rng(cfg.seed)
         samples, source = augment(
             dataset.trajectories,
@@ -207,6 +222,9 @@ class CVAEDMP:
         force = self._targets(canonical, dmp)
         self.dmp, self.task_names = dmp, dataset.task_names
         self.demonstrations = dataset
+        self.context_widths = {name: dataset.context[name].shape[1] for name in cfg.context}
+        demo_context = self._context_of(dataset)
+        context = None if demo_context is None else torch.cat((demo_context, demo_context[source]))
         self.force_mean = force.mean(0).float()
         spread = force.std(0)
         self.force_std = torch.clamp(spread, min=1e-6 * float(spread.max()) + 1e-12).float()
@@ -214,7 +232,9 @@ class CVAEDMP:
         with torch.random.fork_rng():
             torch.manual_seed(cfg.seed)
             self.network = self._new_network()
-        self._train(x, labels, progress)
+        if demo_context is not None:
+            self.network.set_context_statistics(demo_context)
+        self._train(x, labels, context, progress)
         self._generator = torch.Generator().manual_seed(cfg.seed)
         self.task_scale = (
             self._fit_task_scale()
@@ -246,7 +266,62 @@ class CVAEDMP:
             cfg.channels,
             cfg.encoder_hidden,
             cfg.decoder_hidden,
+            sum(self.context_widths.values()),
         )
+
+    def _context_of(self, dataset: Dataset) -> torch.Tensor | None:
+        """The entries of ``config.context`` of every trajectory, shape (B, C), or None."""
+        if not self.config.context:
+            return None
+        columns = [dataset.context[name] for name in self.config.context]
+        return torch.from_numpy(np.concatenate(columns, 1))
+
+    def _contexts(self, context: Mapping[str, object] | None, n: int) -> torch.Tensor | None:
+        """``context`` (entry name to (k,) or (n, k)) as float64, shape (n, C), or None.
+
+        Raises
+        ------
+        ArgumentTypeError
+            For a context given to a model without one, or one that is not a mapping.
+        DataError
+            For a missing entry (naming the needed ones), of the wrong width or batch size
+            (:class:`~cvae_dmp.ShapeError`), or not finite.
+        """
+        names = self.config.context
+        if not names:
+            if context is not None:
+                raise ArgumentTypeError(
+                    "context: this model is not conditioned on a context (ModelConfig.context)"
+                )
+            return None
+        if context is None:
+            raise ArgumentTypeError(
+                f"context: this model is conditioned on the entries {list(names)}; give the "
+                "value of each"
+            )
+        if not isinstance(context, Mapping):
+            raise ArgumentTypeError(
+                f"context: expected a mapping of the entries {list(names)} to arrays, "
+                f"got {type(context).__name__}"
+            )
+        missing = [name for name in names if name not in context]
+        if missing:
+            raise DataError(f"context: missing entries {missing}; the model needs {list(names)}")
+        columns = []
+        for name in names:
+            array = real_array(context[name], f"context[{name!r}]").astype(np.float64)
+            width = self.context_widths[name]
+            if array.shape == (width,):
+                array = np.tile(array, (n, 1))
+            if array.shape != (n, width):
+                raise ShapeError(
+                    f"context[{name!r}]: expected shape ({width},) or ({n}, {width}), "
+                    f"got {array.shape}"
+                )
+            if not np.isfinite(array).all():
+                raise NonFiniteError(f"context[{name!r}]: contains NaN or infinite values")
+            columns.append(array)
+        return torch.from_numpy(np.ascontiguousarray(np.concatenate(columns, 1)))
 
     def _targets(self, canonical: torch.Tensor, dmp: DMPConfig) -> torch.Tensor:
         """What the network learns of canonical trajectories: here their forces.
@@ -274,8 +349,13 @@ class CVAEDMP:
             )
         return self.dmp
 
-    def _train(self, x: torch.Tensor, labels: torch.Tensor, progress: bool) -> None:
-        """Adam over shuffled minibatches: ``epochs`` passes, at most ``max_steps`` steps."""
+    def _train(
+        self, x: torch.Tensor, labels: torch.Tensor, context: torch.Tensor | None, progress: bool
+    ) -> None:
+        """Adam over shuffled minibatches: ``epochs`` passes, at most ``max_steps`` steps.
+
+        ``x`` (B, L, d) normalised forces, ``labels`` (B,), ``context`` (B, C) or None.
+        """
         cfg, net = self.config, self.network
         generator = torch.Generator().manual_seed(cfg.seed)
         optimizer = torch.optim.Adam(
@@ -292,7 +372,8 @@ class CVAEDMP:
             order = torch.randperm(x.shape[0], generator=generator)
             batches = order.split(cfg.batch_size)[: total - step]
             for batch in batches:
-                reconstruction, mean, logvar = net(x[batch], labels[batch], generator)
+                part = None if context is None else context[batch]
+                reconstruction, mean, logvar = net(x[batch], labels[batch], generator, part)
                 error = (reconstruction - x[batch]).square().sum((1, 2)).mean()
                 kl = 0.5 * (mean.square() + logvar.exp() - 1.0 - logvar).sum(1).mean()
                 loss = error + cfg.kl_weight * min(1.0, step / ramp) * kl
@@ -314,8 +395,11 @@ class CVAEDMP:
         """
         n_tasks, dims = len(self.task_names), self.dmp.n_dims
         tasks = torch.arange(n_tasks)
+        context = None
+        if self.context_widths:
+            context = self.network.context_mean.expand(n_tasks, -1)
         with torch.no_grad():
-            u = self.force_decoder(torch.zeros(n_tasks, self.config.latent_dim), tasks)
+            u = self.force_decoder(torch.zeros(n_tasks, self.config.latent_dim), tasks, context)
         goal, _ = self.trajectory_map.frame(torch.zeros(n_tasks, dims), torch.ones(n_tasks, dims))
         zero, one = torch.zeros(n_tasks, dims), torch.ones(n_tasks, dims)
         base = rollout(u, zero.double(), goal, self.dmp, scale=zero.double())[:, -1]
@@ -341,18 +425,23 @@ class CVAEDMP:
         generator = torch.Generator().manual_seed(self.config.seed + 1)
         decoder, to_trajectory = self.force_decoder, self.trajectory_map
         scale = torch.ones(len(self.task_names), dtype=torch.float64)
-        for index, task in enumerate(self.task_names):
-            demos = dataset.of_task(task)
+        contexts = self._context_of(dataset)
+        for index in range(len(self.task_names)):
+            rows = np.flatnonzero(dataset.labels == index)
+            demos = dataset.trajectories[rows]
             wanted = canonical_spread(demos, self.dmp)
             if len(demos) < 2 or wanted == 0:
                 continue
             start = torch.from_numpy(np.repeat(demos[:, 0], n_per_demo, 0))
             goal = torch.from_numpy(np.repeat(demos[:, -1], n_per_demo, 0))
+            context = None
+            if contexts is not None:
+                context = contexts[torch.from_numpy(np.repeat(rows, n_per_demo))]
             frame, tasks = to_trajectory.frame(start, goal), torch.full((len(start),), index)
             noise = torch.randn(len(start), self.config.latent_dim, generator=generator)
             for _ in range(3):
                 with torch.no_grad():
-                    force = decoder(float(scale[index]) * noise, tasks)
+                    force = decoder(float(scale[index]) * noise, tasks, context)
                     y = to_trajectory(force, tasks, start, frame).numpy()
                 got = canonical_spread(y, self.dmp)
                 widened = float(scale[index]) * wanted / got if got > 0 else 1.0
@@ -431,6 +520,7 @@ class CVAEDMP:
         goal: Sequence[float] | np.ndarray,
         n: int | None = None,
         sample: bool = True,
+        context: Mapping[str, Sequence[float] | np.ndarray] | None = None,
     ) -> Trajectories:
         """A batch of trajectories of one task, in one call.
 
@@ -445,6 +535,9 @@ class CVAEDMP:
         sample : bool
             Sample ``z ~ N(0, c^2 I)`` (the model's seeded generator; ``c`` the task's
             ``latent_scale``, see ``ModelConfig.calibrate_prior``); else the mean ``z = 0``.
+        context : mapping of str to array_like, shape (k,) or (n, k), optional
+            For a model conditioned on a context (``ModelConfig.context``): each of its
+            entries, shared or per trajectory, as in the training data's ``Dataset.context``.
 
         Returns
         -------
@@ -461,11 +554,13 @@ class CVAEDMP:
             For starts or goals of the wrong shape (:class:`~cvae_dmp.ShapeError`), not
             real or finite (:class:`~cvae_dmp.DataError`), equal (a singular frame), or more
             than ``MAX_GENERATED_VALUES / (L d)`` trajectories
-            (:class:`~cvae_dmp.OutOfRangeError`).
+            (:class:`~cvae_dmp.OutOfRangeError`); a context missing, given to a model without
+            one, or of the wrong shape.
         """
         index = self._task_index(task)
         size = self._batch_size(n, start, goal)
         y0, g = self._points("start", start, size), self._points("goal", goal, size)
+        contexts = self._contexts(context, size)
         z = self.latents(size, sample) * self.latent_scale[index].float()
         tasks = torch.full((size,), index)
         decoder, to_trajectory = self.force_decoder, self.trajectory_map
@@ -473,10 +568,18 @@ class CVAEDMP:
         positions = torch.empty(size, self.dmp.n_steps, self.dmp.n_dims, dtype=torch.float64)
         with torch.no_grad():
             for part in torch.arange(size).split(_CHUNK):
-                force = decoder(z[part], tasks[part])
+                part_context = None if contexts is None else contexts[part]
+                force = decoder(z[part], tasks[part], part_context)
                 part_frame = (frame[0][part], frame[1][part])
                 positions[part] = to_trajectory(force, tasks[part], y0[part], part_frame)
-        return Trajectories(positions.numpy(), z.numpy(), (task,) * size, y0.numpy(), g.numpy())
+        return Trajectories(
+            positions.numpy(),
+            z.numpy(),
+            (task,) * size,
+            y0.numpy(),
+            g.numpy(),
+            None if contexts is None else contexts.numpy(),
+        )
 
     # ----------------------------------------------------------------- fine-tune
 
@@ -489,6 +592,7 @@ class CVAEDMP:
         via_times: Sequence[float] | np.ndarray | None = None,
         sample: bool = False,
         steps: int | None = None,
+        context: Mapping[str, Sequence[float] | np.ndarray] | None = None,
     ) -> FinetuneResult:
         """Bend trajectories through via-points by tuning the decoder's last layers.
 
@@ -520,6 +624,9 @@ class CVAEDMP:
         steps : int, optional
             Adam steps of the first run (``config.finetune_steps`` by default); recovery
             round ``r`` takes ``r + 2.5`` times as many.
+        context : mapping of str to array_like, optional
+            With a task or None, for a model conditioned on a context: as in
+            :meth:`generate`. Trajectories carry their own.
 
         Returns
         -------
@@ -556,7 +663,9 @@ class CVAEDMP:
                     "start, goal: both are needed when source is a task or None"
                 )
             names = self.task_names if source is None else (source,)
-            parts = [self.generate(name, start, goal, sample=sample) for name in names]
+            parts = [
+                self.generate(name, start, goal, sample=sample, context=context) for name in names
+            ]
             initial = _concatenate(parts)
             start, goal = initial.start, initial.goal
         size = len(initial)
@@ -577,6 +686,7 @@ class CVAEDMP:
                 f"(max_via_distance = {self.config.max_via_distance})"
             )
         tasks = torch.tensor([self.task_names.index(t) for t in initial.tasks])
+        contexts = None if initial.context is None else torch.from_numpy(initial.context)
         outcome = finetune_decoder(
             self.force_decoder,
             self.trajectory_map,
@@ -588,10 +698,16 @@ class CVAEDMP:
             torch.from_numpy(initial.positions),
             via,
             int(steps),
+            contexts,
         )
         result = FinetuneResult(
             Trajectories(
-                outcome.positions.numpy(), initial.latents, initial.tasks, y0.numpy(), g.numpy()
+                outcome.positions.numpy(),
+                initial.latents,
+                initial.tasks,
+                y0.numpy(),
+                g.numpy(),
+                initial.context,
             ),
             initial.positions,
             np.where(far, np.inf, outcome.loss.numpy()),
@@ -610,6 +726,12 @@ class CVAEDMP:
             "positions": (n, length, dims),
             "latents": (n, self.config.latent_dim),
         }
+        if self.context_widths:
+            shapes["context"] = (n, sum(self.context_widths.values()))
+        elif source.context is not None:
+            raise ArgumentTypeError(
+                "source.context: this model is not conditioned on a context (ModelConfig.context)"
+            )
         for name, shape in shapes.items():
             array = real_array(getattr(source, name), f"source.{name}")
             if array.shape != shape:
@@ -675,6 +797,7 @@ class CVAEDMP:
                 "task_scale": self.task_scale,
                 "demonstrations": _demonstrations_content(self.demonstrations),
                 "latent_scale": self.latent_scale,
+                "context_widths": dict(self.context_widths),
             },
         )
 
@@ -715,6 +838,17 @@ class CVAEDMP:
             if not all(isinstance(n, str) and n for n in names) or len(set(names)) != len(names):
                 raise inconsistent(f"task_names must be distinct non-empty str, got {names}")
             model.task_names = tuple(names)
+            widths = content.get("context_widths", {})
+            if not isinstance(widths, dict) or list(widths) != list(model.config.context):
+                raise inconsistent(
+                    f"context_widths {widths!r} do not name the configuration's context "
+                    f"{list(model.config.context)}"
+                )
+            if not all(
+                isinstance(w, int) and not isinstance(w, bool) and w > 0 for w in widths.values()
+            ):
+                raise inconsistent(f"context_widths must be positive integers, got {widths}")
+            model.context_widths = dict(widths)
             with torch.device("meta"):
                 wanted = {k: tuple(v.shape) for k, v in model._new_network().state_dict().items()}
             state = content["state_dict"]
@@ -746,7 +880,14 @@ class CVAEDMP:
         Returns
         -------
         CVAEDMP
+
+        Raises
+        ------
+        ConfigError
+            For a change of ``context``, which the trained network fixes.
         """
+        if "context" in changes and tuple(changes["context"]) != self.config.context:
+            raise ConfigError("with_config: context is fixed by the trained network; retrain")
         other = type(self)(replace(self.config, **changes), self.dmp)
         names = (
             "task_names",
@@ -756,6 +897,7 @@ class CVAEDMP:
             "task_scale",
             "latent_scale",
             "demonstrations",
+            "context_widths",
         )
         for name in names:
             setattr(other, name, getattr(self, name))
@@ -787,10 +929,12 @@ def _demonstrations_of(content: dict[str, object] | None) -> Dataset | None:
 
 
 def _concatenate(parts: Sequence[Trajectories]) -> Trajectories:
+    contexts = [p.context for p in parts]
     return Trajectories(
         *(np.concatenate([getattr(p, f) for p in parts]) for f in ("positions", "latents")),
         tuple(t for p in parts for t in p.tasks),
         *(np.concatenate([getattr(p, f) for p in parts]) for f in ("start", "goal")),
+        None if contexts[0] is None else np.concatenate(contexts),
     )
 
 
@@ -809,6 +953,7 @@ def _best_task(result: FinetuneResult, n_tasks: int) -> FinetuneResult:
             tuple(t.tasks[i] for i in best),
             t.start[best],
             t.goal[best],
+            None if t.context is None else t.context[best],
         ),
         result.initial[best],
         result.loss[best],

@@ -243,6 +243,7 @@ def finetune_decoder(
     initial: torch.Tensor,
     via: ViaPoints,
     steps: int,
+    context: torch.Tensor | None = None,
 ) -> FinetuneOutcome:
     """Tune per-trajectory copies of the decoder's last layers, then recover the misses.
 
@@ -277,13 +278,15 @@ def finetune_decoder(
     via : ViaPoints
     steps : int
         Adam steps of the first run.
+    context : torch.Tensor, shape (n, C), optional
+        The contexts, for a decoder with one.
 
     Returns
     -------
     FinetuneOutcome
     """
     frozen = config.finetune_frozen
-    features = decoder.features(z, tasks, frozen)
+    features = decoder.features(z, tasks, frozen, context)
     frame = to_trajectory.frame(start, goal)
     lr = config.finetune_lr
 

@@ -1,6 +1,7 @@
 """The parts of a CVAE-DMP on their own: the force decoder and the force-to-trajectory map.
 
-:class:`ForceDecoder` turns latents and tasks into canonical forces (the decoder network
+:class:`ForceDecoder` turns latents and tasks (and contexts, for a model trained with one)
+into canonical forces (the decoder network
 and the de-normalisation of its output); a :class:`TrajectoryMap` turns canonical decoder
 outputs into world trajectories for a start and a goal (:class:`ForceToTrajectory`: the DMP
 rollout in the canonical frame, the per-task scale, the end correction and the frame). The
@@ -26,12 +27,12 @@ Frame = tuple[torch.Tensor, torch.Tensor]
 
 
 class ForceDecoder:
-    """The trained decoder with its de-normalisation: ``(z, task)`` to a canonical force.
+    """The trained decoder with its de-normalisation: ``(z, task, context)`` to a canonical force.
 
     Parameters
     ----------
     network : CVAE
-        The trained network (only its decoder and task condition are used; not changed).
+        The trained network (only its decoder and condition are used; not changed).
     mean, std : torch.Tensor, shape (L, d), float32
         The normalisation of the decoder's output.
     """
@@ -46,7 +47,13 @@ class ForceDecoder:
         """Number of fully connected layers."""
         return len(self.network.decoder.layers)
 
-    def features(self, z: torch.Tensor, tasks: torch.Tensor, n_layers: int) -> torch.Tensor:
+    def features(
+        self,
+        z: torch.Tensor,
+        tasks: torch.Tensor,
+        n_layers: int,
+        context: torch.Tensor | None = None,
+    ) -> torch.Tensor:
         """The activations after the first ``n_layers`` layers, without gradient.
 
         Parameters
@@ -55,13 +62,16 @@ class ForceDecoder:
         tasks : torch.Tensor of int64, shape (n,)
         n_layers : int
             ``0 <= n_layers < self.n_layers``.
+        context : torch.Tensor, shape (n, C), optional
+            Needed for a network with a context.
 
         Returns
         -------
         torch.Tensor, shape (n, width), float32
         """
         with torch.no_grad():
-            return self.network.decoder.features(z.float(), self.network.condition(tasks), n_layers)
+            condition = self.network.condition(tasks, context)
+            return self.network.decoder.features(z.float(), condition, n_layers)
 
     def layer_copies(self, n: int, first: int) -> list[tuple[torch.Tensor, torch.Tensor]]:
         """Per-trajectory copies of the layers from ``first`` on, as trainable leaves.
@@ -113,19 +123,24 @@ class ForceDecoder:
         """Canonical force ``(n, L, d)`` float64 from the decoder's normalised output."""
         return (out * self.std + self.mean).double()
 
-    def __call__(self, z: torch.Tensor, tasks: torch.Tensor) -> torch.Tensor:
+    def __call__(
+        self, z: torch.Tensor, tasks: torch.Tensor, context: torch.Tensor | None = None
+    ) -> torch.Tensor:
         """Canonical forces of latents.
 
         Parameters
         ----------
         z : torch.Tensor, shape (n, latent_dim)
         tasks : torch.Tensor of int64, shape (n,)
+        context : torch.Tensor, shape (n, C), optional
+            Needed for a network with a context.
 
         Returns
         -------
         torch.Tensor, shape (n, L, d), float64
         """
-        return self.denormalise(self.network.decoder(z.float(), self.network.condition(tasks)))
+        condition = self.network.condition(tasks, context)
+        return self.denormalise(self.network.decoder(z.float(), condition))
 
 
 class TrajectoryMap(abc.ABC):

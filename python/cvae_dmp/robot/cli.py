@@ -56,6 +56,14 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--model-seed", type=int, default=0, help="seed of the model trained without --model"
     )
+    parser.add_argument(
+        "--context",
+        nargs="+",
+        default=[],
+        metavar="ENTRY",
+        help="without --model: also condition the model on these scene entries at reset "
+        "(object, goal), beyond the paper's task condition",
+    )
     parser.add_argument("--json", help="write the metrics there")
     parser.add_argument(
         "--render",
@@ -78,7 +86,8 @@ def run(args: argparse.Namespace) -> dict:
     Raises
     ------
     ValueError
-        For ``--tasks`` without a group ``--env``, and as the runner's functions.
+        For ``--tasks`` without a group ``--env``, ``--context`` with ``--model``, and as
+        the runner's functions.
     """
     from cvae_dmp.model import CVAEDMP
     from cvae_dmp.robot.adapters import GROUPS
@@ -88,8 +97,10 @@ def run(args: argparse.Namespace) -> dict:
     group = args.env in GROUPS
     if args.tasks and not group:
         raise ValueError(f"--tasks: only with a group --env ({', '.join(GROUPS)})")
+    if args.context and args.model:
+        raise ValueError("--context: only for the model trained here (without --model)")
     model = CVAEDMP.load(args.model) if args.model else None
-    options = {"progress": True, "model_seed": args.model_seed}
+    options = {"progress": True, "model_seed": args.model_seed, "context": args.context}
     if group:
         results = run_group(
             args.env, methods, args.episodes, args.seed, model, args.tasks, args.render, **options

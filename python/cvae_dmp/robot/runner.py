@@ -99,6 +99,7 @@ def train_skills(
     model_seed: int = 0,
     scaling: str = "upright",
     progress: bool = False,
+    context: Sequence[str] = (),
 ) -> CVAEDMP:
     """Record a family's demonstrations and train one CVAE-DMP on all their strokes.
 
@@ -114,6 +115,10 @@ def train_skills(
     scaling : str
         The frame of the strokes (``"upright"``: heights kept; ``"similarity"``: 3-D).
     progress : bool
+    context : sequence of str
+        Scene entries of the demonstrations' context (``"object"``, ``"goal"``: at reset)
+        the model is conditioned on besides the stroke (``ModelConfig.context``); none by
+        default (the paper's condition).
 
     Returns
     -------
@@ -124,11 +129,15 @@ def train_skills(
     if family not in FAMILY_ENVS:
         raise ValueError(f"family: expected one of {list(FAMILY_ENVS)}, got {family!r}")
     strokes = split_strokes(record_many(FAMILY_ENVS[family], per_task, seed, progress=progress))
-    return fit_skills(strokes, model_seed, scaling, progress)
+    return fit_skills(strokes, model_seed, scaling, progress, context)
 
 
 def fit_skills(
-    strokes: Dataset, model_seed: int = 0, scaling: str = "upright", progress: bool = False
+    strokes: Dataset,
+    model_seed: int = 0,
+    scaling: str = "upright",
+    progress: bool = False,
+    context: Sequence[str] = (),
 ) -> CVAEDMP:
     """One CVAE-DMP trained on the strokes of :func:`~cvae_dmp.robot.skills.split_strokes`.
 
@@ -136,7 +145,7 @@ def fit_skills(
     ----------
     strokes : Dataset
         Trajectories (B, L, 4), a task per stroke, with their context.
-    model_seed, scaling, progress
+    model_seed, scaling, progress, context
         As for :func:`train_skills`.
 
     Returns
@@ -147,7 +156,12 @@ def fit_skills(
     """
     dmp = DMPConfig(n_dims=4, n_steps=strokes.n_steps, scaling=scaling)
     steps = skill_steps(len(strokes.task_names))
-    config = ModelConfig(seed=model_seed, batch_size=SKILL_TRAINING["batch_size"], max_steps=steps)
+    config = ModelConfig(
+        seed=model_seed,
+        batch_size=SKILL_TRAINING["batch_size"],
+        max_steps=steps,
+        context=tuple(context),
+    )
     return CVAEDMP(config, dmp=dmp).fit(strokes, progress=progress)
 
 
@@ -165,6 +179,7 @@ def run_methods(
     render_dir: str | Path | None = None,
     progress: bool = False,
     model_seed: int = 0,
+    context: Sequence[str] = (),
 ) -> dict[str, dict[str, Any]]:
     """:func:`run_episodes` of several methods on the same seeds, side by side.
 
@@ -175,7 +190,8 @@ def run_methods(
     methods : sequence of str
         Of :data:`ALL_METHODS`.
     model : CVAEDMP, optional
-        Trained once (:func:`train_skills` with ``model_seed``) when needed and not given.
+        Trained once (:func:`train_skills` with ``model_seed`` and ``context``) when needed
+        and not given.
     render_dir : str or Path, optional
         Write ``paths.png`` with the executed paths of every method there.
 
@@ -187,7 +203,9 @@ def run_methods(
     _check_methods(methods)
     _check_buildable(env)
     if model is None and _needs_model(methods):
-        model = train_skills(family_of(env), model_seed=model_seed, progress=progress)
+        model = train_skills(
+            family_of(env), model_seed=model_seed, progress=progress, context=context
+        )
     return _side_by_side(env, methods, episodes, seed, model, render_dir, progress)
 
 
@@ -221,6 +239,7 @@ def run_group(
     render_dir: str | Path | None = None,
     progress: bool = False,
     model_seed: int = 0,
+    context: Sequence[str] = (),
 ) -> dict[str, dict[str, Any]]:
     """:func:`run_methods` on every task of a group (``"mt10"``), one model for all.
 
@@ -228,7 +247,7 @@ def run_group(
     ----------
     group : str
         A group of :data:`~cvae_dmp.robot.adapters.GROUPS`.
-    methods, episodes, seed, progress, model_seed
+    methods, episodes, seed, progress, model_seed, context
         As for :func:`run_methods`; ``episodes`` per task, on the same seeds for every task.
     model : CVAEDMP, optional
         Trained once on the family's demonstrations (:func:`train_skills`) when needed and
@@ -265,7 +284,9 @@ def run_group(
     _check_buildable(chosen[0])
     if _needs_model(methods):
         if model is None:
-            model = train_skills(family_of(chosen[0]), model_seed=model_seed, progress=progress)
+            model = train_skills(
+                family_of(chosen[0]), model_seed=model_seed, progress=progress, context=context
+            )
         for task in chosen:
             _skill(model, spec_for(resolve(task)[1]))
     begin = time.perf_counter()

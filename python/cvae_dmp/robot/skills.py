@@ -319,6 +319,13 @@ def plan_strokes(
             f"model: expected a CVAEDMP trained on the strokes {list(skill.names)}"
             + ("" if model is None else f"; it has {list(model.task_names)}")
         )
+    if method == "model":
+        lacking = [name for name in model.config.context if name not in scenes[0]]
+        if lacking:
+            raise ValueError(
+                f"model: conditioned on the context entries {lacking}, which the scenes lack "
+                f"(they have {sorted(scenes[0])})"
+            )
     n_steps = skill.demos.shape[2]
     dmp = DMPConfig(n_dims=4, n_steps=n_steps, scaling="upright") if model is None else model.dmp
     frames = [scene_frame(entries, skill.spec) for entries in scenes]
@@ -339,7 +346,10 @@ def plan_strokes(
             demos = skill.demos[stroke, nearest]
             y = rollout(forcing(fit_weights(demos, dmp), dmp, start, goal), start, goal, dmp)
         else:
-            y = model.generate(skill.names[stroke], start, goal, sample=False).positions
+            context = {name: np.stack([e[name] for e in scenes]) for name in model.config.context}
+            y = model.generate(
+                skill.names[stroke], start, goal, sample=False, context=context or None
+            ).positions
         strokes.append(y)
         start = y[:, -1]
     return Plan(tuple(strokes), ends)
