@@ -76,6 +76,12 @@ def test_save_load_keeps_the_context(model: CVAEDMP, tmp_path) -> None:
     )
 
 
+def test_a_model_without_context_keeps_the_file_layout(arcs: Dataset) -> None:
+    plain = CVAEDMP(ModelConfig(epochs=2, augment_per_demo=1)).fit(arcs, progress=False)
+    assert not [key for key in plain.network.state_dict() if "context" in key]
+    assert plain.context_widths == {} and plain.generate("arc", START, GOAL).context is None
+
+
 def test_context_errors(model: CVAEDMP, arcs: Dataset) -> None:
     with pytest.raises(DataError, match=r"missing entries \['side'\]"):
         model.generate("arc", START, GOAL, context={"other": [1.0]})

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import dataclasses
 import itertools
 import json
 
@@ -19,6 +20,7 @@ from cvae_dmp.robot.executor import Executor
 from cvae_dmp.robot.runner import ALL_METHODS, run_episodes, run_methods
 from cvae_dmp.robot.skills import METHODS, Skill, plan_strokes, scene_frame, split_strokes
 from cvae_dmp.robot.tasks import SPECS, TaskSpec, Waypoint, spec_for
+from cvae_dmp.robot.workspace import Workspace
 
 IDS = [gym_id for gym_id, _, _ in ENV_IDS.values()]
 
@@ -238,6 +240,12 @@ def test_a_skill_learns_where_its_strokes_end_in_the_scene_frame():
     skill = Skill.learn(_skill_data(offset), spec_for("push"))
     np.testing.assert_allclose(skill.offsets, [-offset, offset], atol=1e-12)
     np.testing.assert_array_equal(skill.ticks, [10.0, 11.0])
+    # The strokes are straight lines of 50 samples at constant speed: their top speed per
+    # tick is their length over their ticks; the skill keeps the median over the demos.
+    data = _skill_data(offset)
+    lengths = np.linalg.norm(data.trajectories[:, -1, :3] - data.trajectories[:, 0, :3], axis=1)
+    speeds = lengths / data.context["ticks"][:, 0]
+    np.testing.assert_allclose(skill.speeds, [np.median(speeds[:4]), np.median(speeds[4:])])
     # In a new scene the end lies at the same place relative to the cube-to-goal line.
     scene = {"ee": np.zeros(3), "object": np.array([0.1, 0.0, 0.02]), "goal": np.zeros(3)}
     np.testing.assert_allclose(
@@ -341,7 +349,7 @@ def test_the_executor_plays_the_chain_at_the_demo_pace_and_follows_a_moving_goal
     skill, scene, chain, executor = _executor(model, "straight-line-waypoints")
     entries = dict(scene)
     targets = []
-    for _ in range(int(skill.ticks.sum()) + 3):
+    for _ in range(int(sum(executor.ticks)) + 3):
         target, grip = executor(entries)
         assert 0.0 <= grip <= 1.0
         targets.append(target)
@@ -350,7 +358,7 @@ def test_the_executor_plays_the_chain_at_the_demo_pace_and_follows_a_moving_goal
     # A straight stroke played through a DMP whose force reproduces it: the targets lie on
     # the planned chain, and the last one is the final goal.
     np.testing.assert_allclose(targets[-1], chain[-1][-1, :3], atol=1e-9)
-    first = np.array(targets[: int(skill.ticks[0])])
+    first = np.array(targets[: int(executor.ticks[0])])
     line = chain[0][:, :3]
     distance = np.linalg.norm(line[None] - first[:, None], axis=2).min(1)
     assert distance.max() < 1e-9
@@ -370,9 +378,9 @@ def _turned(entries: dict[str, np.ndarray], angle: float, keys=("ee", "object"))
 
 
 def test_the_executor_turns_the_push_with_the_cube_to_goal_line(model):
-    skill, scene, _, executor = _executor(model, "model")
+    _, scene, _, executor = _executor(model, "model")
     entries = dict(scene)
-    for _ in range(int(skill.ticks[0]) + 2):  # into the push stroke, the hand following
+    for _ in range(int(executor.ticks[0]) + 2):  # into the push stroke, the hand following
         target, _ = executor(entries)
         entries = {**entries, "ee": target}
     assert executor.stroke == 1
@@ -391,8 +399,8 @@ def test_the_executor_turns_the_push_with_the_cube_to_goal_line(model):
         entries = {**entries, "ee": target}
     # Pick and place carries the cube (its spec does not follow): in the carry to the goal,
     # a cube off the line turns nothing.
-    carry, entries, _, executor = _executor(model, "model", "pick_place")
-    for _ in range(int(carry.ticks[:2].sum()) + 3):
+    _, entries, _, executor = _executor(model, "model", "pick_place")
+    for _ in range(int(sum(executor.ticks[:2])) + 3):
         target, _ = executor(entries)
         entries = {**entries, "ee": target}
     assert executor.stroke == 2
@@ -401,6 +409,41 @@ def test_the_executor_turns_the_push_with_the_cube_to_goal_line(model):
         target, _ = still(entries)
         np.testing.assert_array_equal(moved(_turned(entries, angle, ["object"]))[0], target)
         entries = {**entries, "ee": target}
+
+
+def test_the_executor_slows_a_stroke_faster_than_the_demos(model):
+    skill, scene, chain, executor = _executor(model, "straight-line-waypoints")
+    top = np.array([np.linalg.norm(s[-1, :3] - s[0, :3]) for s in chain])  # straight lines
+    np.testing.assert_allclose(executor.ticks, np.maximum(skill.ticks, top / skill.speeds))
+    # Twice as fast demos leave the median pace; a tenth as fast slows every stroke.
+    for factor, expected in ((2.0, skill.ticks), (0.1, 10.0 * skill.ticks)):
+        other = dataclasses.replace(skill, speeds=factor * top / skill.ticks)
+        paced = Executor(chain, other, scene, executor.ends)
+        np.testing.assert_allclose(paced.ticks, expected)
+    # The grasp of pick-and-place closes the fingers: slow demos leave its pace alone.
+    skill, scene, chain, executor = _executor(model, "straight-line-waypoints", "pick_place")
+    slow = dataclasses.replace(skill, speeds=0.01 * skill.speeds)
+    paced = Executor(chain, slow, scene, executor.ends).ticks
+    closes = [abs(s[-1, 3] - s[0, 3]) >= 0.5 for s in chain]
+    assert any(closes) and not all(closes)
+    for ticks, median, grasp in zip(paced, skill.ticks, closes, strict=True):
+        assert ticks == median if grasp else ticks > median
+
+
+def test_the_executor_keeps_its_targets_within_the_workspace(model):
+    reach = Workspace(base=(-0.6, 0.0), reach=0.55)
+    farthest = {}
+    for workspace in (None, reach):
+        _, scene, _, executor = _executor(model, "model", workspace=workspace)
+        entries, distances = dict(scene), []
+        for _ in range(int(sum(executor.ticks)) + 3):
+            target, _ = executor(entries)
+            distances.append(float(np.linalg.norm(target[:2] - reach.base)))
+            entries = {**entries, "ee": target}  # a hand that follows exactly
+        farthest[workspace] = max(distances)
+    assert farthest[None] > reach.reach + 0.01  # the targets leave the workspace
+    assert farthest[reach] <= reach.reach + 1e-12  # unless it is given
+    np.testing.assert_allclose(reach.clamp(np.array([0.5, 0.0, 0.3])), [-0.05, 0.0, 0.3])
 
 
 def test_the_executor_waits_for_a_lagging_arm_but_not_forever(model):

@@ -144,8 +144,8 @@ class CVAE(nn.Module):
     Attributes
     ----------
     context_mean, context_std : torch.Tensor, shape (C,), float32
-        Buffers (saved with the weights) that standardise the context; set them from the
-        training contexts before training (:meth:`set_context_statistics`).
+        Buffers (saved with the weights where ``C > 0``) that standardise the context; set
+        them from the training contexts before training (:meth:`set_context_statistics`).
     """
 
     def __init__(
@@ -166,8 +166,11 @@ class CVAE(nn.Module):
         width = n_tasks + context_dim
         self.encoder = Encoder(n_dims, n_steps, width, latent_dim, channels, encoder_hidden)
         self.decoder = Decoder(n_dims, n_steps, width, latent_dim, decoder_hidden)
-        self.register_buffer("context_mean", torch.zeros(context_dim))
-        self.register_buffer("context_std", torch.ones(context_dim))
+        # Saved with the weights only where there is a context: files of models without one
+        # keep the paper's layout.
+        saved = context_dim > 0
+        self.register_buffer("context_mean", torch.zeros(context_dim), persistent=saved)
+        self.register_buffer("context_std", torch.ones(context_dim), persistent=saved)
 
     def set_context_statistics(self, contexts: torch.Tensor) -> None:
         """Standardise the context by the mean and spread of ``contexts`` (B, C).

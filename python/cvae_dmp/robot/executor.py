@@ -3,8 +3,10 @@
 Each stroke becomes a DMP whose force reproduces it exactly (its inverse dynamics, in world
 axes). Every control tick the executor reads the observation, moves the DMP's goal to where
 the skill says the stroke ends in the scene as it is now (its anchor entry plus the learned
-offset), and advances the DMP state with :func:`cvae_dmp.step` at the demonstrations' pace,
-so an anchor that moves bends the rest of the motion instead of being missed. Where the spec
+offset), and advances the DMP state with :func:`cvae_dmp.step` at the demonstrations' pace
+(their median ticks per stroke, slowed where the planned stroke would move the hand faster
+than the demonstrations' typical top speed, unless it opens or closes the gripper), so an
+anchor that moves bends the rest of the motion instead of being missed. Where the spec
 asks for it (:attr:`~cvae_dmp.robot.tasks.TaskSpec.follow`), the DMP (its state, forces and
 goal offsets) also turns with the axis's horizontal direction as the entries are now, about
 the current waypoint's entry: a pushed cube that drifts off its line to the goal turns the
@@ -14,8 +16,9 @@ sent to the DMP position, and the gripper command is the DMP's grip dimension, c
 action: open or closed for ours and panda-gym, Meta-World's effort). The phase waits while the
 arm lags behind the DMP by more than :attr:`Executor.lag`, at most :attr:`Executor.patience`
 ticks in a row. A stroke played to its end hands its state on to the next; after the last
-the hand holds the (moving) goal. Nothing here depends on the task or the environment
-family.
+the hand holds the (moving) goal. Where the adapter declares its arm's
+:class:`~cvae_dmp.robot.workspace.Workspace`, the hand's targets (and the DMP goal) are
+kept within it. Nothing here depends on the task or the environment family.
 """
 
 from __future__ import annotations
@@ -25,7 +28,8 @@ from collections.abc import Sequence
 import numpy as np
 
 from cvae_dmp.dynamics import DMPConfig, inverse_dynamics, step
-from cvae_dmp.robot.skills import Entries, Skill, scene_frame
+from cvae_dmp.robot.skills import Entries, Skill, scene_frame, top_speed
+from cvae_dmp.robot.workspace import Workspace
 
 __all__ = ["Executor"]
 
@@ -53,6 +57,8 @@ class Executor:
         (the mocap hand trails its pressed setpoint by 1.3-1.9 cm).
     patience : int
         Ticks in a row the phase waits at most.
+    workspace : Workspace, optional
+        Where the arm reaches (the adapter's): targets beyond it are moved within it.
     """
 
     def __init__(
@@ -63,6 +69,7 @@ class Executor:
         ends: Sequence[int] | None = None,
         lag: float = 0.015,
         patience: int = 3,
+        workspace: Workspace | None = None,
     ) -> None:
         strokes = [np.asarray(s, dtype=np.float64) for s in strokes]
         ends = tuple(range(len(skill.names))) if ends is None else tuple(ends)
@@ -77,13 +84,32 @@ class Executor:
         ]
         begins = (-1, *ends[:-1])
         self.ticks = [
-            float(skill.ticks[b + 1 : e + 1].sum()) for b, e in zip(begins, ends, strict=True)
+            self._pace(stroke, slice(b + 1, e + 1))
+            for stroke, b, e in zip(strokes, begins, ends, strict=True)
         ]
-        self.lag, self.patience = float(lag), int(patience)
+        self.lag, self.patience, self.workspace = float(lag), int(patience), workspace
         self.stroke = 0
         self.y, self.z = strokes[0][0].copy(), np.zeros(4)
         self.k, self.clock, self.waited = 0, 0.0, 0
         self.path: list[np.ndarray] = []
+
+    def _pace(self, stroke: np.ndarray, waypoints: slice) -> float:
+        """Ticks to play ``stroke`` (L, 4) that ends the skill's ``waypoints``: their median
+        ticks together, or more where its top speed would pass the slowest of theirs.
+
+        A stroke whose grip command changes by half its range or more keeps the median: the
+        fingers close in their own time, and a slower hand would meet closed fingers (on
+        Meta-World's peg-insert-side the slowed grasp landed on the peg, 0 of 20).
+        """
+        ticks = float(self.skill.ticks[waypoints].sum())
+        slowest = float(self.skill.speeds[waypoints].min())
+        if abs(stroke[-1, 3] - stroke[0, 3]) >= 0.5 or slowest <= 0:
+            return ticks
+        return max(ticks, float(top_speed(stroke)) / slowest)
+
+    def _reachable(self, point: np.ndarray) -> np.ndarray:
+        """``point`` (3,) within the workspace (a copy)."""
+        return point.copy() if self.workspace is None else self.workspace.clamp(point)
 
     def _follow(self, entries: Entries, waypoint: int) -> None:
         """Turn the DMP with the spec's frame, as it is in ``entries`` now.
@@ -132,7 +158,9 @@ class Executor:
         waypoint = self.ends[self.stroke]
         self._follow(entries, waypoint)
         goal = self.skill.goal(waypoint, entries, self.frame) + self.offsets[self.stroke]
-        lagging = np.linalg.norm(ee - self.y[:3]) > self.lag and self.waited < self.patience
+        goal[:3] = self._reachable(goal[:3])
+        gap = np.linalg.norm(ee - self._reachable(self.y[:3]))
+        lagging = gap > self.lag and self.waited < self.patience
         self.waited = self.waited + 1 if lagging else 0
         if not self.done and not lagging:
             rate = self.last / max(self.ticks[self.stroke], 1.0)
@@ -144,4 +172,4 @@ class Executor:
                 )
                 self.k = int(k)
         target = goal if self.done else self.y
-        return target[:3].copy(), float(np.clip(target[3], 0.0, 1.0))
+        return self._reachable(target[:3]), float(np.clip(target[3], 0.0, 1.0))

@@ -419,7 +419,9 @@ def _run(
         if plan is None:
             controller: Controller = adapter.expert(task)
         else:
-            controller = Executor(plan.episode(index), skill, scenes[index], plan.ends)
+            controller = Executor(
+                plan.episode(index), skill, scenes[index], plan.ends, workspace=adapter.workspace
+            )
         record, path = _episode(adapter, task, controller, episode_seed)
         records.append(record)
         paths.append(path)

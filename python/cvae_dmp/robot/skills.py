@@ -10,7 +10,8 @@ push along a line; carry), which is what a DMP transfers to a new start and goal
 
 :class:`Skill` learns from such strokes where each one ends relative to its anchor entry
 (in the spec's frame: the world axes, or the horizontal direction between two entries, so the
-offsets carry over to any scene), with which grip, and how many control ticks it takes.
+offsets carry over to any scene), with which grip, how many control ticks it takes, and how
+fast the hand moves in it at most.
 :func:`plan_strokes` turns a batch of scenes into the chain of world strokes, by one method
 of the ablation:
 
@@ -42,7 +43,15 @@ from cvae_dmp.dynamics import DMPConfig, fit_weights, forcing, rollout
 from cvae_dmp.model import CVAEDMP
 from cvae_dmp.robot.tasks import SPECS, TaskSpec
 
-__all__ = ["METHODS", "Plan", "Skill", "plan_strokes", "scene_frame", "split_strokes"]
+__all__ = [
+    "METHODS",
+    "Plan",
+    "Skill",
+    "plan_strokes",
+    "scene_frame",
+    "split_strokes",
+    "top_speed",
+]
 
 #: The methods that plan strokes (the ``scripted`` teacher is run without strokes).
 METHODS = (
@@ -80,6 +89,16 @@ def scene_frame(entries: Entries, spec: TaskSpec) -> np.ndarray:
         return np.eye(3)
     c, s = line / length
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def top_speed(strokes: np.ndarray) -> np.ndarray:
+    """The largest hand move of each stroke ``(n, L, 4)`` over its whole run, (n,).
+
+    The longest step between samples times ``L - 1``: the top speed in metres per control
+    tick of a stroke played in one tick (divide by its ticks).
+    """
+    steps = np.linalg.norm(np.diff(strokes[..., :3], axis=-2), axis=-1)
+    return steps.max(-1) * (strokes.shape[-2] - 1)
 
 
 def _needed_context(spec: TaskSpec) -> tuple[str, ...]:
@@ -193,6 +212,9 @@ class Skill:
         The grip at the start and at the end of each stroke.
     ticks : ndarray, shape (S,)
         Median length of each stroke in control ticks: the executor plays it at that pace.
+    speeds : ndarray, shape (S,)
+        The median over the demonstrations of each stroke's top speed (m per control
+        tick): the executor slows a stroke that would move faster than that.
     demos : ndarray, shape (S, n_demos, L, 4)
         The demonstrated strokes, for the nearest-demo baseline.
     scenes : ndarray, shape (n_demos, 3 S)
@@ -204,6 +226,7 @@ class Skill:
     offsets: np.ndarray
     grips: np.ndarray
     ticks: np.ndarray
+    speeds: np.ndarray
     demos: np.ndarray
     scenes: np.ndarray
 
@@ -224,7 +247,7 @@ class Skill:
                 f"{list(strokes.task_names)} (train it on `cvae-dmp demos` output)"
             )
         _check_context(strokes, (*spec.entries, "ticks", "demo"), spec.task)
-        offsets, grips, ticks, demos, anchors = [], [], [], [], []
+        offsets, grips, ticks, speeds, demos, anchors = [], [], [], [], [], []
         for name, waypoint in zip(names, spec.waypoints, strict=True):
             anchor = waypoint.entry
             rows = np.flatnonzero(strokes.labels == strokes.task_index(name))
@@ -236,7 +259,9 @@ class Skill:
             )
             offsets.append(np.einsum("nji,nj->ni", frames, y[:, -1, :3] - entries[anchor]).mean(0))
             grips.append(y[:, -1, 3].mean())
-            ticks.append(float(np.median(strokes.context["ticks"][rows, 0])))
+            durations = strokes.context["ticks"][rows, 0]
+            ticks.append(float(np.median(durations)))
+            speeds.append(float(np.median(top_speed(y) / np.maximum(durations, 1.0))))
             demos.append(y)
             anchors.append(entries[anchor])
         if len({len(y) for y in demos}) != 1:
@@ -248,6 +273,7 @@ class Skill:
             np.array(offsets),
             np.array([start[:, 3].mean(), *grips]),
             np.array(ticks),
+            np.array(speeds),
             np.stack(demos),
             np.hstack([a - start[:, :3] for a in anchors]),
         )

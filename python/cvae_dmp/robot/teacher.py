@@ -27,6 +27,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from cvae_dmp.robot.workspace import PANDA, Workspace
+
 __all__ = ["TASKS", "Geometry", "Policy", "teacher_policy"]
 
 #: A policy: the adapter's entries -> (end-effector target (3,), grip in [0, 1]).
@@ -69,9 +71,9 @@ class Geometry:
     still : float
         Push: the cube counts as sliding while it moves more than this per tick (its
         heading is the direction of that move).
-    base, reach : float
-        The robot base in the plane and the plane distance from it up to which the hand,
-        pointing down, reaches push height; the push start is moved within it.
+    workspace : Workspace
+        Where the hand, pointing down, reaches push height; the push start is moved within
+        it.
     aligned : float
         Distance in the plane within which the end effector counts as above its point.
     lift : float
@@ -94,8 +96,7 @@ class Geometry:
     push_lead: float = 0.03
     steer: float = 0.015
     off_line: float = 0.03
-    base: tuple[float, float] = (-0.6, 0.0)
-    reach: float = 0.79
+    workspace: Workspace = PANDA
     aligned: float = 0.01
     still: float = 0.002
     lift: float = 0.04
@@ -129,8 +130,8 @@ def _push(geometry: Geometry) -> Policy:
         last = cube
         sliding = float(np.linalg.norm(velocity)) > geometry.still
         direction, normal = _line(cube, goal)
-        start = _within_reach(
-            cube[:2] - (geometry.contact + geometry.standoff) * direction, geometry
+        start = geometry.workspace.clamp(
+            cube[:2] - (geometry.contact + geometry.standoff) * direction
         )
         offset = ee[:2] - cube[:2]
         along, lateral = float(offset @ direction), float(offset @ normal)
@@ -173,13 +174,6 @@ def _line(cube: np.ndarray, goal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     line = goal[:2] - cube[:2]
     direction = line / max(float(np.linalg.norm(line)), 1e-9)
     return direction, np.array([-direction[1], direction[0]])
-
-
-def _within_reach(xy: np.ndarray, geometry: Geometry) -> np.ndarray:
-    """The plane point ``xy`` (2,) moved towards the robot base to within its reach."""
-    base = np.asarray(geometry.base)
-    distance = float(np.linalg.norm(xy - base))
-    return xy if distance <= geometry.reach else base + (xy - base) * (geometry.reach / distance)
 
 
 def _pick_place(geometry: Geometry) -> Policy:

@@ -15,6 +15,8 @@ from typing import TYPE_CHECKING
 import gymnasium
 import numpy as np
 
+from cvae_dmp.robot.workspace import Workspace
+
 if TYPE_CHECKING:
     from cvae_dmp.robot.teacher import Policy
 
@@ -31,9 +33,13 @@ class Adapter(abc.ABC):
     ----------
     family : str
         The family's name (``"table"``: ours, ``"panda"``: panda-gym).
+    workspace : Workspace or None
+        Where the family's arm reaches (the executor keeps its targets within it); None
+        where any target in the scene is reachable.
     """
 
     family: str
+    workspace: Workspace | None = None
 
     @abc.abstractmethod
     def tasks(self) -> tuple[str, ...]:

@@ -18,6 +18,7 @@ import gymnasium
 import numpy as np
 
 from cvae_dmp.robot.adapters.base import Adapter, displacement
+from cvae_dmp.robot.workspace import PANDA
 
 __all__ = ["MAX_WIDTH", "GoalEnvAdapter"]
 
@@ -30,11 +31,13 @@ class GoalEnvAdapter(Adapter):
     """Reads and drives environments with panda-gym's observation layout.
 
     Subclasses set ``family``, ``TASKS`` (task name -> gymnasium id), ``SCALE`` (metres per
-    action unit) and implement :meth:`make` and :meth:`_register`.
+    action unit) and implement :meth:`make` and :meth:`_register`. The arm is panda-gym's
+    Panda (:data:`~cvae_dmp.robot.workspace.PANDA`).
     """
 
     TASKS: ClassVar[Mapping[str, str]]
     SCALE: float
+    workspace = PANDA
 
     def tasks(self) -> tuple[str, ...]:
         """The task names, in declaration order."""
