@@ -307,21 +307,11 @@ class CVAEDMP:
         missing = [name for name in names if name not in context]
         if missing:
             raise DataError(f"context: missing entries {missing}; the model needs {list(names)}")
-        columns = []
-        for name in names:
-            array = real_array(context[name], f"context[{name!r}]").astype(np.float64)
-            width = self.context_widths[name]
-            if array.shape == (width,):
-                array = np.tile(array, (n, 1))
-            if array.shape != (n, width):
-                raise ShapeError(
-                    f"context[{name!r}]: expected shape ({width},) or ({n}, {width}), "
-                    f"got {array.shape}"
-                )
-            if not np.isfinite(array).all():
-                raise NonFiniteError(f"context[{name!r}]: contains NaN or infinite values")
-            columns.append(array)
-        return torch.from_numpy(np.ascontiguousarray(np.concatenate(columns, 1)))
+        columns = [
+            _rows(f"context[{name!r}]", context[name], n, self.context_widths[name])
+            for name in names
+        ]
+        return torch.from_numpy(np.concatenate(columns, 1))
 
     def _targets(self, canonical: torch.Tensor, dmp: DMPConfig) -> torch.Tensor:
         """What the network learns of canonical trajectories: here their forces.
@@ -474,17 +464,7 @@ class CVAEDMP:
 
     def _points(self, name: str, value: object, n: int) -> torch.Tensor:
         """``value`` as finite float64 points, shape (n, d)."""
-        array = real_array(value, name).astype(np.float64)
-        dims = self.dmp.n_dims
-        if array.shape == (dims,):
-            array = np.tile(array, (n, 1))
-        if array.shape != (n, dims):
-            raise ShapeError(
-                f"{name}: expected shape ({dims},) or ({n}, {dims}), got {array.shape}"
-            )
-        if not np.isfinite(array).all():
-            raise NonFiniteError(f"{name}: contains NaN or infinite values")
-        return torch.from_numpy(np.ascontiguousarray(array))
+        return torch.from_numpy(_rows(name, value, n, self.dmp.n_dims))
 
     def _batch_size(self, n: object, start: object, goal: object) -> int:
         """The number of trajectories of ``n`` and the rows of ``start`` / ``goal``."""
@@ -902,6 +882,25 @@ class CVAEDMP:
         for name in names:
             setattr(other, name, getattr(self, name))
         return other
+
+
+def _rows(name: str, value: object, n: int, width: int) -> np.ndarray:
+    """``value``, shape (width,) shared or (n, width), as finite float64 rows (n, width).
+
+    Raises
+    ------
+    CvaeDmpError
+        Naming ``name``: not real (:class:`~cvae_dmp.DataError`), of another shape
+        (:class:`~cvae_dmp.ShapeError`) or not finite (:class:`~cvae_dmp.NonFiniteError`).
+    """
+    array = real_array(value, name).astype(np.float64)
+    if array.shape == (width,):
+        array = np.tile(array, (n, 1))
+    if array.shape != (n, width):
+        raise ShapeError(f"{name}: expected shape ({width},) or ({n}, {width}), got {array.shape}")
+    if not np.isfinite(array).all():
+        raise NonFiniteError(f"{name}: contains NaN or infinite values")
+    return np.ascontiguousarray(array)
 
 
 def _demonstrations_content(dataset: Dataset | None) -> dict[str, object] | None:
