@@ -345,6 +345,7 @@ def plan_strokes(
             f"model: expected a CVAEDMP trained on the strokes {list(skill.names)}"
             + ("" if model is None else f"; it has {list(model.task_names)}")
         )
+    context = None
     if method == "model":
         lacking = [name for name in model.config.context if name not in scenes[0]]
         if lacking:
@@ -352,6 +353,7 @@ def plan_strokes(
                 f"model: conditioned on the context entries {lacking}, which the scenes lack "
                 f"(they have {sorted(scenes[0])})"
             )
+        context = {name: np.stack([e[name] for e in scenes]) for name in model.config.context}
     n_steps = skill.demos.shape[2]
     dmp = DMPConfig(n_dims=4, n_steps=n_steps, scaling="upright") if model is None else model.dmp
     frames = [scene_frame(entries, skill.spec) for entries in scenes]
@@ -372,7 +374,6 @@ def plan_strokes(
             demos = skill.demos[stroke, nearest]
             y = rollout(forcing(fit_weights(demos, dmp), dmp, start, goal), start, goal, dmp)
         else:
-            context = {name: np.stack([e[name] for e in scenes]) for name in model.config.context}
             y = model.generate(
                 skill.names[stroke], start, goal, sample=False, context=context or None
             ).positions
