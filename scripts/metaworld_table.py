@@ -18,13 +18,10 @@ from __future__ import annotations
 
 import argparse
 import json
-import time
 from pathlib import Path
 
 from cvae_dmp.model import CVAEDMP
-from cvae_dmp.robot.demos import record_many
-from cvae_dmp.robot.runner import DEMO_SEED, FAMILY_ENVS, fit_skills, run_group
-from cvae_dmp.robot.skills import split_strokes
+from cvae_dmp.robot.runner import run_group, timed_training
 
 #: The rows of the table, the learned model first.
 METHODS = ("model", "zero-force", "straight-line", "single-demo", "scripted")
@@ -78,14 +75,7 @@ def _run(
 
 def _train(per_task: int) -> tuple[CVAEDMP, dict]:
     """The model of ``per_task`` expert demos per MT10 task, with the counts and times."""
-    begin = time.perf_counter()
-    demos = record_many(FAMILY_ENVS["metaworld"], per_task, DEMO_SEED, progress=True)
-    strokes = split_strokes(demos)
-    record_s = time.perf_counter() - begin
-    begin = time.perf_counter()
-    model = fit_skills(strokes, progress=True)
-    timing = {"demos": len(demos), "strokes": len(strokes), "record_s": record_s}
-    return model, {**timing, "train_s": time.perf_counter() - begin}
+    return timed_training("metaworld", per_task, progress=True)
 
 
 def _table(out: Path, args: argparse.Namespace) -> str:

@@ -13,11 +13,10 @@ from __future__ import annotations
 
 import argparse
 import json
-import time
 from pathlib import Path
 
 import numpy as np
-from cvae_dmp.robot.runner import ALL_METHODS, FAMILY_ENVS, run_methods, train_skills
+from cvae_dmp.robot.runner import ALL_METHODS, FAMILY_ENVS, run_methods, timed_training
 
 
 def main() -> None:
@@ -44,9 +43,7 @@ def main() -> None:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     for family in [] if args.table_only else args.families:
-        begin = time.perf_counter()
-        model = train_skills(family, progress=True)
-        train_s = time.perf_counter() - begin
+        model, timing = timed_training(family, progress=True)
         for env in FAMILY_ENVS[family]:
             figures = Path(args.figures) / env
             results = run_methods(
@@ -55,7 +52,7 @@ def main() -> None:
             long = args.model_episodes[family != "table"]
             results["model"] = run_methods(env, ["model"], long, args.seed, model)["model"]
             (out / f"{env}.json").write_text(
-                json.dumps({"env": env, "train_s": train_s, "methods": results}, indent=2) + "\n"
+                json.dumps({"env": env, **timing, "methods": results}, indent=2) + "\n"
             )
             print(env, {m: round(r["success_rate"], 3) for m, r in results.items()})
             (out / "ablation.md").write_text(_table(out, args))
@@ -90,8 +87,8 @@ def _table(out: Path, args: argparse.Namespace) -> str:
     lines += [
         "",
         "| env | model: episodes | failed | final error (m): mean | median | p95 | max "
-        "| planning ms / episode | training s |",
-        "|---|---|---|---|---|---|---|---|---|",
+        "| planning ms / episode | recording s | training s |",
+        "|---|---|---|---|---|---|---|---|---|---|",
     ]
     for env, result in rows:
         model = result["methods"]["model"]
@@ -100,7 +97,7 @@ def _table(out: Path, args: argparse.Namespace) -> str:
         spread = " | ".join(f"{v:.3f}" for v in np.percentile(errors, [50, 95, 100]))
         lines.append(
             f"| {env} | {len(errors)} | {failed} | {errors.mean():.3f} | {spread} | "
-            f"{model['plan_ms']:.1f} | {result['train_s']:.1f} |"
+            f"{model['plan_ms']:.1f} | {result['record_s']:.1f} | {result['train_s']:.1f} |"
         )
     lines.append("")
     return "\n".join(lines)

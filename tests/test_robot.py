@@ -17,6 +17,7 @@ from cvae_dmp.robot import ENV_IDS
 from cvae_dmp.robot.adapters import resolve
 from cvae_dmp.robot.demos import MOVED, REST_SPEED, motion_onset, record_many, run_episode
 from cvae_dmp.robot.executor import Executor
+from cvae_dmp.robot import runner
 from cvae_dmp.robot.runner import ALL_METHODS, run_episodes, run_methods
 from cvae_dmp.robot.skills import METHODS, Skill, plan_strokes, scene_frame, split_strokes
 from cvae_dmp.robot.tasks import SPECS, TaskSpec, Waypoint, spec_for
@@ -487,6 +488,25 @@ def test_runner_rejects_bad_input(model):
     )
     with pytest.raises(ValueError, match="push:0"):
         run_episodes("push", 1, model=bare)
+
+
+def test_timed_training_reports_its_counts_and_the_two_parts(monkeypatch):
+    monkeypatch.setitem(runner.SKILL_TRAINING, "steps_per_6_tasks", 5)
+    model, timing = runner.timed_training("table", per_task=1)
+    assert set(timing) == {"demos", "strokes", "record_s", "train_s"}
+    assert (timing["demos"], timing["strokes"]) == (3, 6)
+    assert timing["record_s"] > 0 and timing["train_s"] > 0
+    assert model.task_names == (
+        "reach",
+        "push:0",
+        "push:1",
+        "pick_place:0",
+        "pick_place:1",
+        "pick_place:2",
+    )
+    assert model.demonstrations is not None and len(model.demonstrations) == 6
+    with pytest.raises(ValueError, match="family"):
+        runner.timed_training("kitchen")
 
 
 def test_cli_robot_writes_every_method_and_its_figure(model, tmp_path):

@@ -52,6 +52,7 @@ __all__ = [
     "run_group",
     "run_methods",
     "skill_steps",
+    "timed_training",
     "train_skills",
 ]
 
@@ -126,10 +127,37 @@ def train_skills(
         :func:`fit_skills` on ``split_strokes(demos)``, 4-D; the demonstrations are kept in
         it.
     """
+    return timed_training(family, per_task, seed, model_seed, scaling, progress, context)[0]
+
+
+def timed_training(
+    family: str,
+    per_task: int = 10,
+    seed: int = DEMO_SEED,
+    model_seed: int = 0,
+    scaling: str = "upright",
+    progress: bool = False,
+    context: Sequence[str] = (),
+) -> tuple[CVAEDMP, dict[str, float]]:
+    """:func:`train_skills`, with what it recorded and how long each part took.
+
+    Returns
+    -------
+    model : CVAEDMP
+    timing : dict of str to float
+        ``demos`` and ``strokes`` (their numbers), ``record_s`` (recording the demos and
+        cutting them into strokes) and ``train_s`` (training alone), in seconds.
+    """
     if family not in FAMILY_ENVS:
         raise ValueError(f"family: expected one of {list(FAMILY_ENVS)}, got {family!r}")
-    strokes = split_strokes(record_many(FAMILY_ENVS[family], per_task, seed, progress=progress))
-    return fit_skills(strokes, model_seed, scaling, progress, context)
+    begin = time.perf_counter()
+    demos = record_many(FAMILY_ENVS[family], per_task, seed, progress=progress)
+    strokes = split_strokes(demos)
+    record_s = time.perf_counter() - begin
+    begin = time.perf_counter()
+    model = fit_skills(strokes, model_seed, scaling, progress, context)
+    timing = {"demos": len(demos), "strokes": len(strokes), "record_s": record_s}
+    return model, {**timing, "train_s": time.perf_counter() - begin}
 
 
 def fit_skills(
