@@ -32,7 +32,7 @@ def main() -> None:
     )
     parser.add_argument("--seed", type=int, default=0, help="the first evaluated seed")
     parser.add_argument(
-        "--families", nargs="+", default=["table", "panda"], choices=list(FAMILY_ENVS)
+        "--families", nargs="+", default=["table", "wall", "panda"], choices=list(FAMILY_ENVS)
     )
     parser.add_argument(
         "--table-only", action="store_true", help="only rewrite ablation.md from the JSON there"
@@ -49,7 +49,7 @@ def main() -> None:
             results = run_methods(
                 env, ALL_METHODS, args.episodes, args.seed, model, figures, progress=True
             )
-            long = args.model_episodes[family != "table"]
+            long = args.model_episodes[family == "panda"]
             results["model"] = run_methods(env, ["model"], long, args.seed, model)["model"]
             (out / f"{env}.json").write_text(
                 json.dumps({"env": env, **timing, "methods": results}, indent=2) + "\n"

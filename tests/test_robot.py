@@ -13,11 +13,10 @@ import pytest
 from cvae_dmp import CVAEDMP, Dataset, DMPConfig, rollout
 from cvae_dmp.cli import main
 from cvae_dmp.model import ModelConfig
-from cvae_dmp.robot import ENV_IDS
+from cvae_dmp.robot import ENV_IDS, runner
 from cvae_dmp.robot.adapters import resolve
 from cvae_dmp.robot.demos import MOVED, REST_SPEED, motion_onset, record_many, run_episode
 from cvae_dmp.robot.executor import Executor
-from cvae_dmp.robot import runner
 from cvae_dmp.robot.runner import ALL_METHODS, run_episodes, run_methods
 from cvae_dmp.robot.skills import METHODS, Skill, plan_strokes, scene_frame, split_strokes
 from cvae_dmp.robot.tasks import SPECS, TaskSpec, Waypoint, spec_for
@@ -496,13 +495,8 @@ def test_timed_training_reports_its_counts_and_the_two_parts(monkeypatch):
     assert set(timing) == {"demos", "strokes", "record_s", "train_s"}
     assert (timing["demos"], timing["strokes"]) == (3, 6)
     assert timing["record_s"] > 0 and timing["train_s"] > 0
-    assert model.task_names == (
-        "reach",
-        "push:0",
-        "push:1",
-        "pick_place:0",
-        "pick_place:1",
-        "pick_place:2",
+    assert model.task_names == tuple(
+        name for env in runner.FAMILY_ENVS["table"] for name in spec_for(env).stroke_names()
     )
     assert model.demonstrations is not None and len(model.demonstrations) == 6
     with pytest.raises(ValueError, match="family"):

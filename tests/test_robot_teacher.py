@@ -8,7 +8,7 @@ import pytest
 from cvae_dmp.cli import load_dataset, main
 from cvae_dmp.robot.adapters import ENTRIES, ENV_NAMES, MT10_TASKS, displacement, resolve
 from cvae_dmp.robot.demos import record, record_many, run_episode
-from cvae_dmp.robot.envs import ACTION_SCALE, CUBE_MASS, ENV_IDS, MAX_STEPS
+from cvae_dmp.robot.envs import ACTION_SCALE, CUBE_MASS, ENV_IDS, MAX_STEPS, WALL_HALF
 from cvae_dmp.robot.skills import split_strokes
 from cvae_dmp.robot.teacher import teacher_policy
 
@@ -18,7 +18,15 @@ pytest.importorskip("panda_gym")
 #: the demo seeds (100000+).
 SEEDS = (20000, 20001)
 #: The env names of our scenes and panda-gym's (Meta-World's: tests/test_robot_metaworld.py).
-PYBULLET_ENVS = ("reach", "push", "pick_place", "panda-reach", "panda-push", "panda-pick-place")
+PYBULLET_ENVS = (
+    "reach",
+    "push",
+    "pick_place",
+    "pick_place_wall",
+    "panda-reach",
+    "panda-push",
+    "panda-pick-place",
+)
 
 
 def _ee(env: gymnasium.Env) -> np.ndarray:
@@ -30,20 +38,14 @@ def _ee(env: gymnasium.Env) -> np.ndarray:
 
 
 def test_resolve_names_families_and_rejects_unknown():
-    assert (
-        "reach",
-        "push",
-        "pick_place",
-        "panda-reach",
-        "panda-push",
-        "panda-pick-place",
-        *MT10_TASKS,
-    ) == ENV_NAMES
+    assert (*PYBULLET_ENVS, *MT10_TASKS) == ENV_NAMES
     for name in PYBULLET_ENVS:
         adapter, task = resolve(name)
-        assert adapter.tasks() == ("reach", "push", "pick_place")
+        panda = name.startswith("panda")
+        ours = ("reach", "push", "pick_place", "pick_place_wall")
+        assert adapter.tasks() == (ours[:3] if panda else ours)
         assert task in adapter.tasks()
-        assert adapter.family == ("panda" if name.startswith("panda") else "table")
+        assert adapter.family == ("panda" if panda else "table")
         assert adapter.max_steps(task) == 50
     with pytest.raises(ValueError, match=r"panda-pick-place.*got 'pick-place'"):
         resolve("pick-place")
@@ -115,7 +117,45 @@ def test_pick_place_goals_lie_on_the_table_or_in_the_air():
     assert np.all((heights[~on_table] > 0.02) & (heights[~on_table] <= 0.22))
 
 
-@pytest.mark.parametrize("name", ["push", "pick_place"])
+def _dragging():
+    """The teacher's grasp, then the cube dragged over the table straight to the goal."""
+    teacher, closed = teacher_policy("pick_place"), 0
+
+    def policy(entries):
+        nonlocal closed
+        target, grip = teacher(entries)
+        closed = closed + 1 if grip > 0.5 or closed > 2 else 0
+        return (entries["goal"].copy(), 1.0) if closed > 2 else (target, grip)
+
+    return policy
+
+
+def test_the_wall_stands_between_the_cube_and_the_goal_and_stops_a_dragged_cube():
+    adapter, task = resolve("pick_place_wall")
+    sides = []
+    for seed in (*SEEDS, *range(20002, 20010)):
+        env = adapter.make(task)
+        try:
+            entries = adapter.read(env.reset(seed=seed)[0])
+            cube, goal = entries["object"], entries["goal"]
+            sides.append(np.sign(cube[1]))
+            assert np.sign(cube[1]) == -np.sign(goal[1]) and goal[2] == cube[2]
+            assert min(abs(cube[1]), abs(goal[1])) >= env.unwrapped.CLEARANCE
+            if seed not in SEEDS:
+                continue
+            dragged, _, low = run_episode(adapter, task, env, _dragging(), seed)
+            stopped = adapter.read(env.unwrapped._obs())["object"]
+            high = run_episode(adapter, task, env, teacher_policy(task), seed)[2]
+        finally:
+            env.close()
+        assert (low, high) == (False, True), f"seed {seed}"
+        assert len(dragged) == MAX_STEPS + 1
+        assert np.sign(stopped[1]) == np.sign(cube[1])  # still on the cube's side of the wall
+        assert stopped[2] < 2 * WALL_HALF[2]  # below its top
+    assert set(sides) == {-1.0, 1.0}
+
+
+@pytest.mark.parametrize("name", ["push", "pick_place", "pick_place_wall"])
 def test_an_episode_does_not_depend_on_the_episodes_before(name):
     adapter, task = resolve(name)
     alone_env, env = adapter.make(task), adapter.make(task)

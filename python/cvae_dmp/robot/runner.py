@@ -68,9 +68,12 @@ ALL_METHODS = (
 )
 #: Demonstrations are recorded on seeds from here on; evaluated seeds must lie below.
 DEMO_SEED = 100_000
-#: The environments of each family, whose tasks one model learns together.
+#: The environments whose tasks one model learns together, by family: an adapter's family,
+#: or ``"wall"``, our pick-and-place over a wall, learned apart (in the table model, reach
+#: fell from 400 to 395-398 of 400 tuning seeds, model seeds 0 / 1 / 2).
 FAMILY_ENVS = {
     "table": ("reach", "push", "pick_place"),
+    "wall": ("pick_place_wall",),
     "panda": ("panda-reach", "panda-push", "panda-pick-place"),
     "metaworld": MT10_TASKS,
 }
@@ -106,7 +109,7 @@ def train_skills(
 
     Parameters
     ----------
-    family : {"table", "panda", "metaworld"}
+    family : {"table", "wall", "panda", "metaworld"}
     per_task : int
         Demonstrations per task.
     seed : int
@@ -194,8 +197,15 @@ def fit_skills(
 
 
 def family_of(env: str) -> str:
-    """The family (``"table"``, ``"panda"``) of an env name."""
-    return resolve(env)[0].family
+    """The family of :data:`FAMILY_ENVS` that holds an env name.
+
+    Raises
+    ------
+    ValueError
+        For an unknown env name (listing the valid ones).
+    """
+    resolve(env)
+    return next(family for family, envs in FAMILY_ENVS.items() if env in envs)
 
 
 def run_methods(

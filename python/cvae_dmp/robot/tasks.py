@@ -13,7 +13,7 @@ no offsets, heights, phases or thresholds are written here.
 from __future__ import annotations
 
 from collections.abc import Iterable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 __all__ = ["EVENTS", "SPECS", "TaskSpec", "Waypoint", "spec_for"]
 
@@ -122,8 +122,8 @@ class TaskSpec:
 
 #: Our table-top tasks and panda-gym's. Reach: to the goal. Push: to the cube as it starts
 #: to move, then to the goal, placed along the cube-to-goal line, which the push follows as
-#: the cube moves. Pick and place: to the cube where the fingers close, on to where it is
-#: lifted, then to the goal.
+#: the cube moves. Pick and place (also over a wall): to the cube where the fingers close,
+#: on to where it is lifted, then to the goal.
 SPECS: dict[str, TaskSpec] = {
     "reach": TaskSpec("reach"),
     "push": TaskSpec(
@@ -138,6 +138,8 @@ SPECS: dict[str, TaskSpec] = {
         axis=("object", "goal"),
     ),
 }
+#: Over the wall the strokes are those of pick and place; the carry's shape differs.
+SPECS["pick_place_wall"] = replace(SPECS["pick_place"], task="pick_place_wall")
 
 #: Meta-World's MT10 (:mod:`cvae_dmp.robot.adapters.metaworld`), from what its experts do
 #: (``metaworld.policies``). ``object`` is the task's first object: the puck, the door,

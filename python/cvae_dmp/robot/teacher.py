@@ -18,12 +18,15 @@ push
 pick_place
     Above the cube with open fingers, down, close, lift, carry the cube to the goal (on the
     table or in the air) and hold it there; a cube that slipped out is picked again.
+pick_place_wall
+    The same, lifted higher (``wall_lift``): over the wall that stands between the cube and
+    the goal.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -83,6 +86,9 @@ class Geometry:
         Pick and place: ticks the fingers are given to close.
     lost : float
         Pick and place: distance from the end effector beyond which the cube was dropped.
+    wall_lift : float
+        Pick and place over the wall: the ``lift`` that carries the cube clear of the wall
+        (6 cm high, ``cvae_dmp.robot.envs.WALL_HALF``; the cube's bottom 4 cm above it).
     """
 
     hover: float = 0.06
@@ -102,6 +108,7 @@ class Geometry:
     lift: float = 0.04
     grasp_ticks: int = 2
     lost: float = 0.03
+    wall_lift: float = 0.12
 
 
 def _funnel(ee: np.ndarray, point: np.ndarray, geometry: Geometry) -> float:
@@ -215,6 +222,7 @@ TASKS: dict[str, Callable[[Geometry], Policy]] = {
     "reach": _reach,
     "push": _push,
     "pick_place": _pick_place,
+    "pick_place_wall": lambda geometry: _pick_place(replace(geometry, lift=geometry.wall_lift)),
 }
 
 
@@ -223,7 +231,7 @@ def teacher_policy(task: str, geometry: Geometry | None = None) -> Policy:
 
     Parameters
     ----------
-    task : {"reach", "push", "pick_place"}
+    task : {"reach", "push", "pick_place", "pick_place_wall"}
     geometry : Geometry, optional
         The distances it works with (the default fits both our and panda-gym's scenes).
 

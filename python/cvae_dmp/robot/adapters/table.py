@@ -12,7 +12,8 @@ __all__ = ["TableAdapter"]
 
 
 class TableAdapter(GoalEnvAdapter):
-    """``cvae_dmp/Reach-v0``, ``cvae_dmp/Push-v0``, ``cvae_dmp/PickPlace-v0``.
+    """``cvae_dmp/Reach-v0``, ``cvae_dmp/Push-v0``, ``cvae_dmp/PickPlace-v0``,
+    ``cvae_dmp/PickPlaceWall-v0``.
 
     The reach task has a cube (its goal is the touch point on top of it), so its
     ``"object"`` entry is the cube.
@@ -23,6 +24,7 @@ class TableAdapter(GoalEnvAdapter):
         "reach": "cvae_dmp/Reach-v0",
         "push": "cvae_dmp/Push-v0",
         "pick_place": "cvae_dmp/PickPlace-v0",
+        "pick_place_wall": "cvae_dmp/PickPlaceWall-v0",
     }
 
     SCALE = 0.05  # cvae_dmp.robot.envs.ACTION_SCALE (not imported here: it loads pybullet)

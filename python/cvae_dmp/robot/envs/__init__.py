@@ -6,6 +6,7 @@ id                        task                                           steps l
 ``cvae_dmp/Reach-v0``     touch the top of the cube (within 0.02 m)      50
 ``cvae_dmp/Push-v0``      push the cube to a goal (within 0.05 m)        50
 ``cvae_dmp/PickPlace-v0`` bring the cube to a goal, maybe in the air     50
+``cvae_dmp/PickPlaceWall-v0``  carry the cube over a wall to a goal       50
 ========================  =============================================  ===========
 
 ``gymnasium.make("cvae_dmp/Push-v0")`` builds one once this package is imported.
@@ -23,7 +24,9 @@ from cvae_dmp.robot.envs.table import (
     MAX_STEPS,
     N_SUBSTEPS,
     TIMESTEP,
+    WALL_HALF,
     PickPlaceEnv,
+    PickPlaceWallEnv,
     PushEnv,
     ReachEnv,
     TableEnv,
@@ -38,7 +41,9 @@ __all__ = [
     "MAX_STEPS",
     "N_SUBSTEPS",
     "TIMESTEP",
+    "WALL_HALF",
     "PickPlaceEnv",
+    "PickPlaceWallEnv",
     "PushEnv",
     "ReachEnv",
     "TableEnv",
@@ -49,6 +54,7 @@ ENV_IDS: dict[str, tuple[str, type[TableEnv], int]] = {
     "reach": ("cvae_dmp/Reach-v0", ReachEnv, MAX_STEPS),
     "push": ("cvae_dmp/Push-v0", PushEnv, MAX_STEPS),
     "pick_place": ("cvae_dmp/PickPlace-v0", PickPlaceEnv, MAX_STEPS),
+    "pick_place_wall": ("cvae_dmp/PickPlaceWall-v0", PickPlaceWallEnv, MAX_STEPS),
 }
 
 for _id, _cls, _limit in ENV_IDS.values():

@@ -36,7 +36,9 @@ __all__ = [
     "CUBE_HALF",
     "CUBE_MASS",
     "FINGER_DEPTH",
+    "WALL_HALF",
     "PickPlaceEnv",
+    "PickPlaceWallEnv",
     "PushEnv",
     "ReachEnv",
     "TableEnv",
@@ -59,6 +61,8 @@ _FORCES = (87.0, 87.0, 87.0, 87.0, 12.0, 120.0, 120.0)
 _DOWN = (1.0, 0.0, 0.0, 0.0)  # quaternion (x, y, z, w): the hand points down
 _BASE = (-0.6, 0.0, 0.0)
 _RANGE = 0.15  # cube and goal xy in [-_RANGE, _RANGE]^2
+#: Half the wall's length (along x), thickness and height (m), of PickPlaceWallEnv.
+WALL_HALF = (0.2, 0.01, 0.03)
 _TOUCH = np.array([0.0, 0.0, CUBE_HALF + FINGER_DEPTH])  # cube centre -> reach goal
 
 
@@ -112,6 +116,7 @@ class TableEnv(gym.Env):
             pybullet.GEOM_SPHERE, radius=0.015, rgbaColor=[0.9, 0.1, 0.1, 0.5]
         )
         self.marker = self.sim.createMultiBody(0.0, -1, ghost, [0.0, 0.0, 0.5])
+        self._add_bodies()
         n_action = 3 if self.block_gripper else 4
         self.action_space = spaces.Box(-1.0, 1.0, shape=(n_action,), dtype=np.float32)
         self.goal = np.zeros(3)
@@ -123,6 +128,9 @@ class TableEnv(gym.Env):
                 for key, value in obs.items()
             }
         )
+
+    def _add_bodies(self) -> None:
+        """Add a task's own bodies to the scene before its state is saved (none here)."""
 
     # ----------------------------------------------------------------- the robot
 
@@ -365,3 +373,35 @@ class PickPlaceEnv(TableEnv):
         if self.np_random.random() < self.P_TABLE:
             lift = 0.0
         return cube, goal + np.array([0.0, 0.0, lift])
+
+
+class PickPlaceWallEnv(TableEnv):
+    """Carry the cube over a wall to a goal on the table.
+
+    A static wall, :data:`WALL_HALF` (40 cm long, 2 cm thick, 6 cm high), runs along the
+    x-axis of the table at ``y = 0``. The cube lies on one side of it and the goal on the
+    other, on the table, each at least ``CLEARANCE`` from it (``|y|`` in
+    ``[CLEARANCE, 0.15]``, the side drawn at random), so the cube must be lifted over the
+    wall: dragged or carried low, it is stopped or knocked out of the fingers. The wall is
+    not in the observation, which keeps PickPlace-v0's layout; it stands where it always
+    stands. Success: the cube centre within 0.05 m of the goal.
+    """
+
+    CLEARANCE = 0.08
+
+    def __init__(self, render_mode: str | None = None) -> None:
+        super().__init__(render_mode, distance_threshold=0.05, block_gripper=False)
+
+    def _add_bodies(self) -> None:
+        shape = self.sim.createCollisionShape(pybullet.GEOM_BOX, halfExtents=WALL_HALF)
+        look = self.sim.createVisualShape(
+            pybullet.GEOM_BOX, halfExtents=WALL_HALF, rgbaColor=[0.6, 0.4, 0.2, 1.0]
+        )
+        self.wall = self.sim.createMultiBody(0.0, shape, look, [0.0, 0.0, WALL_HALF[2]])
+        self.sim.changeDynamics(self.wall, -1, lateralFriction=FRICTION)
+
+    def _sample_scene(self) -> tuple[np.ndarray, np.ndarray]:
+        side = 1.0 if self.np_random.random() < 0.5 else -1.0
+        x = self.np_random.uniform(-_RANGE, _RANGE, size=2)
+        y = self.np_random.uniform(self.CLEARANCE, _RANGE, size=2) * np.array([side, -side])
+        return np.array([x[0], y[0], CUBE_HALF]), np.array([x[1], y[1], CUBE_HALF])
