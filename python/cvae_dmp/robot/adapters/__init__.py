@@ -6,6 +6,7 @@ env name                  adapter             gymnasium id
 ``reach``                 TableAdapter        cvae_dmp/Reach-v0
 ``push``                  TableAdapter        cvae_dmp/Push-v0
 ``pick_place``            TableAdapter        cvae_dmp/PickPlace-v0
+``pick_place_wall``       TableAdapter        cvae_dmp/PickPlaceWall-v0
 ``panda-reach``           PandaGymAdapter     PandaReach-v3
 ``panda-push``            PandaGymAdapter     PandaPush-v3
 ``panda-pick-place``      PandaGymAdapter     PandaPickAndPlace-v3

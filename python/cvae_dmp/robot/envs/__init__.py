@@ -1,13 +1,13 @@
 """Our goal-conditioned PyBullet environments and their gymnasium registration.
 
-========================  =============================================  ===========
-id                        task                                           steps limit
-========================  =============================================  ===========
-``cvae_dmp/Reach-v0``     touch the top of the cube (within 0.02 m)      50
-``cvae_dmp/Push-v0``      push the cube to a goal (within 0.05 m)        50
-``cvae_dmp/PickPlace-v0`` bring the cube to a goal, maybe in the air     50
-``cvae_dmp/PickPlaceWall-v0``  carry the cube over a wall to a goal       50
-========================  =============================================  ===========
+=============================  ==========================================  ===========
+id                             task                                        steps limit
+=============================  ==========================================  ===========
+``cvae_dmp/Reach-v0``          touch the top of the cube (within 0.02 m)   50
+``cvae_dmp/Push-v0``           push the cube to a goal (within 0.05 m)     50
+``cvae_dmp/PickPlace-v0``      bring the cube to a goal, maybe in the air  50
+``cvae_dmp/PickPlaceWall-v0``  carry the cube over a wall to a goal        50
+=============================  ==========================================  ===========
 
 ``gymnasium.make("cvae_dmp/Push-v0")`` builds one once this package is imported.
 """
