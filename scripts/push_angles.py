@@ -16,19 +16,13 @@ import json
 
 import numpy as np
 from cvae_dmp.robot.adapters import resolve
-from cvae_dmp.robot.runner import family_of, run_episodes, train_skills
+from cvae_dmp.robot.runner import family_of, reset_scenes, run_episodes, train_skills
 
 BANDS = ((0, 15), (15, 30), (30, 45))
 
 
-def line_angle(seed: int, env: str) -> float:
-    """Degrees between a seed's cube-to-goal line at reset and the nearest world axis."""
-    adapter, task = resolve(env)
-    environment = adapter.make(task)
-    try:
-        entries = adapter.read(environment.reset(seed=seed)[0])
-    finally:
-        environment.close()
+def line_angle(entries: dict[str, np.ndarray]) -> float:
+    """Degrees between a scene's cube-to-goal line and the nearest world axis."""
     line = entries["goal"][:2] - entries["object"][:2]
     angle = float(np.degrees(np.arctan2(line[1], line[0]))) % 90.0
     return min(angle, 90.0 - angle)
@@ -43,7 +37,8 @@ def main() -> None:
     args = parser.parse_args()
     model = train_skills(family_of(args.env), model_seed=args.model_seed)
     result = run_episodes(args.env, args.episodes, args.seed, model)
-    angles = np.array([line_angle(e["seed"], args.env) for e in result["episodes"]])
+    seeds = [e["seed"] for e in result["episodes"]]
+    angles = np.array([line_angle(scene) for scene in reset_scenes(*resolve(args.env), seeds)])
     success = np.array([e["success"] for e in result["episodes"]])
     bands = {}
     for low, high in BANDS:

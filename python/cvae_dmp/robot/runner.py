@@ -48,6 +48,7 @@ __all__ = [
     "family_of",
     "fit_skills",
     "paths_figure",
+    "reset_scenes",
     "run_episodes",
     "run_group",
     "run_methods",
@@ -130,19 +131,25 @@ def train_skills(
         :func:`fit_skills` on ``split_strokes(demos)``, 4-D; the demonstrations are kept in
         it.
     """
-    return timed_training(family, per_task, seed, model_seed, scaling, progress, context)[0]
+    fit = {"model_seed": model_seed, "scaling": scaling, "context": context}
+    return timed_training(family, per_task, seed, progress, **fit)[0]
 
 
 def timed_training(
     family: str,
     per_task: int = 10,
     seed: int = DEMO_SEED,
-    model_seed: int = 0,
-    scaling: str = "upright",
     progress: bool = False,
-    context: Sequence[str] = (),
+    **fit: Any,
 ) -> tuple[CVAEDMP, dict[str, float]]:
     """:func:`train_skills`, with what it recorded and how long each part took.
+
+    Parameters
+    ----------
+    family, per_task, seed, progress
+        As for :func:`train_skills`.
+    **fit
+        ``model_seed``, ``scaling``, ``context``: as for :func:`train_skills`.
 
     Returns
     -------
@@ -158,7 +165,7 @@ def timed_training(
     strokes = split_strokes(demos)
     record_s = time.perf_counter() - begin
     begin = time.perf_counter()
-    model = fit_skills(strokes, model_seed, scaling, progress, context)
+    model = fit_skills(strokes, progress=progress, **fit)
     timing = {"demos": len(demos), "strokes": len(strokes), "record_s": record_s}
     return model, {**timing, "train_s": time.perf_counter() - begin}
 
@@ -443,7 +450,7 @@ def _run(
     begin = time.perf_counter()
     spec = spec_for(task)
     seeds = list(range(seed, seed + episodes))
-    scenes = _scenes(adapter, task, seeds)
+    scenes = reset_scenes(adapter, task, seeds)
     spec.check_entries(scenes[0], f"the {adapter.family} environment {env!r}")
     skill, plan, plan_s = None, None, 0.0
     if method != "scripted":
@@ -479,8 +486,9 @@ def _run(
     return result, paths
 
 
-def _scenes(adapter: Adapter, task: str, seeds: Sequence[int]) -> list[dict[str, np.ndarray]]:
-    """The observation entries of each seed's reset."""
+def reset_scenes(adapter: Adapter, task: str, seeds: Sequence[int]) -> list[dict[str, np.ndarray]]:
+    """The observation entries (:meth:`Adapter.read`) of each seed's reset, a fresh
+    environment per seed."""
     scenes = []
     for episode_seed in seeds:
         environment = adapter.make(task)
