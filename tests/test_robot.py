@@ -378,7 +378,7 @@ def _turned(entries: dict[str, np.ndarray], angle: float, keys=("ee", "object"))
 
 
 def test_the_executor_turns_the_push_with_the_cube_to_goal_line(model):
-    _, scene, _, executor = _executor(model, "model")
+    _, scene, _, executor = _executor(model, "model", drift=0.0)  # the turn alone
     entries = dict(scene)
     for _ in range(int(executor.ticks[0]) + 2):  # into the push stroke, the hand following
         target, _ = executor(entries)
@@ -409,6 +409,27 @@ def test_the_executor_turns_the_push_with_the_cube_to_goal_line(model):
         target, _ = still(entries)
         np.testing.assert_array_equal(moved(_turned(entries, angle, ["object"]))[0], target)
         entries = {**entries, "ee": target}
+
+
+def test_the_executor_moves_the_push_with_the_cube_across_its_line(model):
+    _, scene, _, executor = _executor(model, "model", patience=100)
+    entries = dict(scene)
+    for _ in range(int(executor.ticks[0]) + 2):  # into the push stroke, the hand following
+        target, _ = executor(entries)
+        entries = {**entries, "ee": target}
+    assert executor.stroke == 1 and executor.drift == 0.5
+    frame = scene_frame(entries, executor.skill.spec)
+    far = {**entries, "ee": entries["ee"] + 1.0}  # the hand lags: the phase waits, targets = y
+    # The cube moves 1 cm across its line, or along it: the target moves with half of its
+    # move across the (new) line, beyond what the turn alone does (drift 0).
+    for move, across_line in ((0.01 * frame[:, 1], True), (0.01 * frame[:, 0], False)):
+        drifting, turning = copy.deepcopy(executor), copy.deepcopy(executor)
+        turning.drift = 0.0
+        moved = {**far, "object": entries["object"] + move}
+        shift = drifting(moved)[0] - turning(moved)[0]
+        across = drifting.frame[:, 1]
+        np.testing.assert_allclose(shift, 0.5 * (move @ across) * across, atol=1e-12)
+        assert (np.linalg.norm(shift) > 4e-3) == across_line
 
 
 def test_the_executor_slows_a_stroke_faster_than_the_demos(model):

@@ -10,7 +10,10 @@ anchor that moves bends the rest of the motion instead of being missed. Where th
 asks for it (:attr:`~cvae_dmp.robot.tasks.TaskSpec.follow`), the DMP (its state, forces and
 goal offsets) also turns with the axis's horizontal direction as the entries are now, about
 the current waypoint's entry: a pushed cube that drifts off its line to the goal turns the
-rest of the push onto the new line, so the hand stays behind it. The hand is
+rest of the push onto the new line, so the hand stays behind it; the DMP state also moves
+with half of the object's (the axis's first entry's) move across the line each tick
+(:attr:`Executor.drift`), so a cube that slides off sideways does not leave the hand beside
+it. The hand is
 sent to the DMP position, and the gripper command is the DMP's grip dimension, clipped to
 [0, 1], as the demonstrators commanded it (the adapter turns it into the environment's
 action: open or closed for ours and panda-gym, Meta-World's effort). The phase waits while the
@@ -57,6 +60,18 @@ class Executor:
         (the mocap hand trails its pressed setpoint by 1.3-1.9 cm).
     patience : int
         Ticks in a row the phase waits at most.
+    drift : float
+        Where the spec follows its axis: the fraction of the object's move across the line
+        in a tick that the DMP state moves with it (within a stroke). A diagonal push
+        (30-45 degrees off the cube's face normal, beyond the friction cone of the finger)
+        slides the cube along the hand, about 20 degrees off its line; the hand, moved with
+        it, stays behind the cube as the line turns instead of being swung into its side
+        (turned about the goal, far from the cube). Chosen among 0 / 0.5 / 1
+        on tuning seeds 1000-1199 with model seed 0: push (ours) 97.5% / 100% / 95%,
+        PandaPush-v3 98.5% / 98.5% / 94% (at 1 the hand loses a cube that turns); 0.5
+        against 0 with model seeds 1 and 2: push 98.5% / 97%, 99.5% / 99%, PandaPush-v3
+        99% / 98.5%, 99% / 99.5%; on seeds 1200-1399, model seed 0: push 99.5% / 97.5%,
+        PandaPush-v3 98.5% / 98.5%.
     workspace : Workspace, optional
         Where the arm reaches (the adapter's): targets beyond it are moved within it.
     """
@@ -69,6 +84,7 @@ class Executor:
         ends: Sequence[int] | None = None,
         lag: float = 0.015,
         patience: int = 3,
+        drift: float = 0.5,
         workspace: Workspace | None = None,
     ) -> None:
         strokes = [np.asarray(s, dtype=np.float64) for s in strokes]
@@ -88,6 +104,8 @@ class Executor:
             for stroke, b, e in zip(strokes, begins, ends, strict=True)
         ]
         self.lag, self.patience, self.workspace = float(lag), int(patience), workspace
+        self.drift = float(drift)
+        self._pushed: np.ndarray | None = None  # the followed object at the last tick
         self.stroke = 0
         self.y, self.z = strokes[0][0].copy(), np.zeros(4)
         self.k, self.clock, self.waited = 0, 0.0, 0
@@ -112,26 +130,32 @@ class Executor:
         return point.copy() if self.workspace is None else self.workspace.clamp(point)
 
     def _follow(self, entries: Entries, waypoint: int) -> None:
-        """Turn the DMP with the spec's frame, as it is in ``entries`` now.
+        """Turn and shift the DMP with the spec's frame, as it is in ``entries`` now.
 
         The state ``y`` (4,) turns about the entry of ``waypoint`` (the DMP goal turns with
         it: the skill's offset lies in the frame), the velocity ``z`` (4,), the forces
-        (L, 4) and the plan's goal offsets (4,) turn with it; the grip is left alone.
-        Nothing turns unless the spec follows its axis.
+        (L, 4) and the plan's goal offsets (4,) turn with it; the grip is left alone. Then
+        ``y`` moves by :attr:`drift` times the object's (``axis[0]``) move across the line
+        since the last tick of the stroke. Nothing changes unless the spec follows its axis.
         """
-        if not self.skill.spec.follow:
+        spec = self.skill.spec
+        if not spec.follow:
             return
-        frame = scene_frame(entries, self.skill.spec)
+        frame = scene_frame(entries, spec)
         turn = frame @ self.frame.T
-        if np.allclose(turn, np.eye(3)):
-            return
-        centre = np.asarray(entries[self.skill.spec.waypoints[waypoint].entry], dtype=np.float64)
-        self.y[:3] = centre + turn @ (self.y[:3] - centre)
-        self.z[:3] = turn @ self.z[:3]
-        for force in self.forces:
-            force[:, :3] = force[:, :3] @ turn.T
-        self.offsets = [np.append(turn @ o[:3], o[3]) for o in self.offsets]
-        self.frame = frame
+        if not np.allclose(turn, np.eye(3)):
+            centre = np.asarray(entries[spec.waypoints[waypoint].entry], dtype=np.float64)
+            self.y[:3] = centre + turn @ (self.y[:3] - centre)
+            self.z[:3] = turn @ self.z[:3]
+            for force in self.forces:
+                force[:, :3] = force[:, :3] @ turn.T
+            self.offsets = [np.append(turn @ o[:3], o[3]) for o in self.offsets]
+            self.frame = frame
+        pushed = np.asarray(entries[spec.axis[0]], dtype=np.float64)
+        if self._pushed is not None:
+            across = self.frame[:, 1]
+            self.y[:3] += self.drift * float((pushed - self._pushed) @ across) * across
+        self._pushed = pushed.copy()
 
     @property
     def last(self) -> int:
@@ -154,7 +178,7 @@ class Executor:
         ee = np.asarray(entries["ee"], dtype=np.float64)
         self.path.append(ee.copy())
         if self.k >= self.last and not self.done:
-            self.stroke, self.k, self.clock = self.stroke + 1, 0, 0.0
+            self.stroke, self.k, self.clock, self._pushed = self.stroke + 1, 0, 0.0, None
         waypoint = self.ends[self.stroke]
         self._follow(entries, waypoint)
         goal = self.skill.goal(waypoint, entries, self.frame) + self.offsets[self.stroke]
