@@ -85,12 +85,16 @@ FAMILY_ENVS = {
 #: pushes succeeded; measured on seeds 1000-1029). ``steps_per_6_tasks``: 1000 steps for
 #: every six stroke tasks, rounded up (:func:`skill_steps`): MT10's 22 stroke tasks at 1000
 #: steps came out as averages of their demos (push-v3 0/20 on tuning seeds 50000-50019, the
-#: fingers closed above the puck), at 4000 20/20.
+#: fingers closed above the puck), at 4000 20/20. It is a budget (``ModelConfig.max_steps``):
+#: training also stops after ModelConfig's 40 epochs over the strokes and their 25
+#: augmentations each, which comes first for small sets: ours and panda-gym's 60 strokes run
+#: the 1000 steps, the wall's 30 run 520, MT10's 220 run 3600 of their 4000.
 SKILL_TRAINING = {"batch_size": 64, "steps_per_6_tasks": 1000}
 
 
 def skill_steps(n_tasks: int) -> int:
-    """Adam steps of a skill model over ``n_tasks`` stroke tasks (:data:`SKILL_TRAINING`)."""
+    """The budget of Adam steps of a skill model over ``n_tasks`` stroke tasks
+    (:data:`SKILL_TRAINING`; 40 epochs may end training first)."""
     return SKILL_TRAINING["steps_per_6_tasks"] * max(1, -(-int(n_tasks) // 6))
 
 
