@@ -97,16 +97,10 @@ def _table(out: Path, args: argparse.Namespace) -> str:
         spread = " | ".join(f"{v:.3f}" for v in np.percentile(errors, [50, 95, 100]))
         lines.append(
             f"| {env} | {len(errors)} | {failed} | {errors.mean():.3f} | {spread} | "
-            f"{model['plan_ms']:.1f} | {_seconds(result, 'record_s')} | "
-            f"{_seconds(result, 'train_s')} |"
+            f"{model['plan_ms']:.1f} | {result['record_s']:.1f} | {result['train_s']:.1f} |"
         )
     lines.append("")
     return "\n".join(lines)
-
-
-def _seconds(result: dict, key: str) -> str:
-    """A time of a result, or "-" in the JSON of a run that did not record it."""
-    return f"{result[key]:.1f}" if key in result else "-"
 
 
 if __name__ == "__main__":
