@@ -496,6 +496,13 @@ def test_runner_methods_side_by_side_on_the_same_seeds(model, env):
     assert results["scripted"]["success_rate"] == 1.0
 
 
+def test_an_episode_of_a_run_replays_as_a_run_of_its_seed(model):
+    """Each scene is planned alone, so no episode depends on the others of its run."""
+    run = run_episodes("push", 4, seed=7, model=model)["episodes"]
+    for index in (1, 3):
+        assert run_episodes("push", 1, seed=7 + index, model=model)["episodes"] == [run[index]]
+
+
 def test_runner_rejects_bad_input(model):
     with pytest.raises(ValueError, match="env"):
         run_episodes("stack", 1, model=model)
