@@ -451,6 +451,19 @@ def test_the_executor_slows_a_stroke_faster_than_the_demos(model):
         assert ticks == median if grasp else ticks > median
 
 
+def test_the_executor_plays_no_stroke_faster_than_its_workspace_allows(model):
+    skill, scene, chain, executor = _executor(model, "straight-line-waypoints", "pick_place")
+    top = np.array([np.linalg.norm(s[-1, :3] - s[0, :3]) for s in chain])  # straight lines
+    closes = np.array([abs(s[-1, 3] - s[0, 3]) >= 0.5 for s in chain])
+    speed = 0.5 * float(np.min(top[~closes] / np.asarray(executor.ticks)[~closes]))
+    arm = Workspace(base=(-0.6, 0.0), reach=10.0, speed=speed)
+    limited = Executor(chain, skill, scene, executor.ends, workspace=arm).ticks
+    # Every stroke that keeps its grip is played at most at the arm's speed, so at least
+    # twice as long as the demos' pace; the grasp keeps its median ticks.
+    np.testing.assert_allclose(limited, np.where(closes, skill.ticks, top / speed))
+    assert np.all(np.asarray(limited)[~closes] >= 2.0 * np.asarray(executor.ticks)[~closes])
+
+
 def test_the_executor_keeps_its_targets_within_the_workspace(model):
     reach = Workspace(base=(-0.6, 0.0), reach=0.55)
     farthest = {}

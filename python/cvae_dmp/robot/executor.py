@@ -5,23 +5,23 @@ axes). Every control tick the executor reads the observation, moves the DMP's go
 the skill says the stroke ends in the scene as it is now (its anchor entry plus the learned
 offset), and advances the DMP state with :func:`cvae_dmp.step` at the demonstrations' pace
 (their median ticks per stroke, slowed where the planned stroke would move the hand faster
-than the demonstrations' typical top speed, unless it opens or closes the gripper), so an
-anchor that moves bends the rest of the motion instead of being missed. Where the spec
-asks for it (:attr:`~cvae_dmp.robot.tasks.TaskSpec.follow`), the DMP (its state, forces and
-goal offsets) also turns with the axis's horizontal direction as the entries are now, about
-the current waypoint's entry: a pushed cube that drifts off its line to the goal turns the
-rest of the push onto the new line, so the hand stays behind it; the DMP state also moves
-with half of the object's (the axis's first entry's) move across the line each tick
-(:attr:`Executor.drift`), so a cube that slides off sideways does not leave the hand beside
-it. The hand is
-sent to the DMP position, and the gripper command is the DMP's grip dimension, clipped to
-[0, 1], as the demonstrators commanded it (the adapter turns it into the environment's
-action: open or closed for ours and panda-gym, Meta-World's effort). The phase waits while the
-arm lags behind the DMP by more than :attr:`Executor.lag`, at most :attr:`Executor.patience`
-ticks in a row. A stroke played to its end hands its state on to the next; after the last
-the hand holds the (moving) goal. Where the adapter declares its arm's
-:class:`~cvae_dmp.robot.workspace.Workspace`, the hand's targets (and the DMP goal) are
-kept within it. Nothing here depends on the task or the environment family.
+than the demonstrations' typical top speed or than the arm's workspace allows, unless it
+opens or closes the gripper), so an anchor that moves bends the rest of the motion instead
+of being missed. Where the spec asks for it (:attr:`~cvae_dmp.robot.tasks.TaskSpec.follow`),
+the DMP (its state, forces and goal offsets) also turns with the axis's horizontal direction
+as the entries are now, about the current waypoint's entry: a pushed cube that drifts off
+its line to the goal turns the rest of the push onto the new line, so the hand stays behind
+it; the DMP state also moves with half of the object's (the axis's first entry's) move
+across the line each tick (:attr:`Executor.drift`), so a cube that slides off sideways does
+not leave the hand beside it. The hand is sent to the DMP position, and the gripper command
+is the DMP's grip dimension, clipped to [0, 1], as the demonstrators commanded it (the
+adapter turns it into the environment's action: open or closed for ours and panda-gym,
+Meta-World's effort). The phase waits while the arm lags behind the DMP by more than
+:attr:`Executor.lag`, at most :attr:`Executor.patience` ticks in a row. A stroke played to
+its end hands its state on to the next; after the last the hand holds the (moving) goal.
+Where the adapter declares its arm's :class:`~cvae_dmp.robot.workspace.Workspace`, the
+hand's targets (and the DMP goal) are kept within it and its strokes no faster than its
+speed. Nothing here depends on the task or the environment family.
 """
 
 from __future__ import annotations
@@ -73,7 +73,8 @@ class Executor:
         99% / 98.5%, 99% / 99.5%; on seeds 1200-1399, model seed 0: push 99.5% / 97.5%,
         PandaPush-v3 98.5% / 98.5%.
     workspace : Workspace, optional
-        Where the arm reaches (the adapter's): targets beyond it are moved within it.
+        Where the arm reaches and how fast it moves (the adapter's): targets beyond it are
+        moved within it, and strokes are played no faster than its speed.
     """
 
     def __init__(
@@ -98,12 +99,12 @@ class Executor:
         self.offsets = [
             s[-1] - skill.goal(j, scene, self.frame) for j, s in zip(ends, strokes, strict=True)
         ]
+        self.lag, self.patience, self.workspace = float(lag), int(patience), workspace
         begins = (-1, *ends[:-1])
         self.ticks = [
             self._pace(stroke, slice(b + 1, e + 1))
             for stroke, b, e in zip(strokes, begins, ends, strict=True)
         ]
-        self.lag, self.patience, self.workspace = float(lag), int(patience), workspace
         self.drift = float(drift)
         self._pushed: np.ndarray | None = None  # the followed object at the last tick
         self.stroke = 0
@@ -113,7 +114,8 @@ class Executor:
 
     def _pace(self, stroke: np.ndarray, waypoints: slice) -> float:
         """Ticks to play ``stroke`` (L, 4) that ends the skill's ``waypoints``: their median
-        ticks together, or more where its top speed would pass the slowest of theirs.
+        ticks together, or more where its top speed would pass the slowest of theirs or the
+        workspace's :attr:`~cvae_dmp.robot.workspace.Workspace.speed`.
 
         A stroke whose grip command changes by half its range or more keeps the median: the
         fingers close in their own time, and a slower hand would meet closed fingers (on
@@ -121,6 +123,8 @@ class Executor:
         """
         ticks = float(self.skill.ticks[waypoints].sum())
         slowest = float(self.skill.speeds[waypoints].min())
+        if self.workspace is not None and self.workspace.speed is not None:
+            slowest = min(slowest, self.workspace.speed)
         if abs(stroke[-1, 3] - stroke[0, 3]) >= 0.5 or slowest <= 0:
             return ticks
         return max(ticks, float(top_speed(stroke)) / slowest)

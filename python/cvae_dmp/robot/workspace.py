@@ -1,10 +1,13 @@
-"""Where an arm can send its hand: a disc in the table plane around its base.
+"""Where and how fast an arm can send its hand: a disc in the table plane around its base,
+and a top speed.
 
 The Panda of our environments and of panda-gym stands at ``(-0.6, 0)`` and, with the hand
 pointing down, reaches push height up to about 0.79 m from its base in the plane
-(:data:`PANDA`); past it the hand crawls towards a target it cannot reach. The adapters
-declare their arm's workspace, the teacher keeps its push start within it, and the
-executor keeps the hand's targets within it.
+(:data:`PANDA`); past it the hand crawls towards a target it cannot reach. Its action moves
+the hand at most 5 cm per tick; a stroke played that fast leaves the arm no margin to keep
+up or to brake, so the executor plays strokes at most at :attr:`Workspace.speed`. The
+adapters declare their arm's workspace, the teacher keeps its push start within it, and the
+executor keeps the hand's targets within it and its strokes below its speed.
 """
 
 from __future__ import annotations
@@ -18,10 +21,23 @@ __all__ = ["PANDA", "Workspace"]
 
 @dataclass(frozen=True)
 class Workspace:
-    """The plane disc of radius ``reach`` (m) about ``base`` ``(x, y)`` that the hand reaches."""
+    """The plane disc of radius ``reach`` (m) about ``base`` ``(x, y)`` that the hand reaches,
+    and the fastest the executor moves it.
+
+    Attributes
+    ----------
+    base : (float, float)
+        The arm's base in the table plane (m).
+    reach : float
+        Radius of the disc (m).
+    speed : float or None
+        The fastest (m per control tick) the executor plays a stroke that keeps its grip;
+        None: as fast as the demonstrations.
+    """
 
     base: tuple[float, float]
     reach: float
+    speed: float | None = None
 
     def clamp(self, point: np.ndarray) -> np.ndarray:
         """``point`` (2,) or (3,) moved towards the base in the plane to within reach
@@ -34,5 +50,10 @@ class Workspace:
         return point
 
 
-#: The Panda arm of our environments and panda-gym's.
-PANDA = Workspace(base=(-0.6, 0.0), reach=0.79)
+#: The Panda arm of our environments and panda-gym's. Its speed, 3.5 cm per tick (0.7 of the
+#: action's 5 cm), chosen among none / 4.5 / 4 / 3.5 cm on tuning seeds (docs/robot.md): at
+#: 4.5 and 4 cm the reach of model seed 2 lost 8 and 3 of 400 (seeds 1000-1399), the arm
+#: falling past a target stopped by the executor's wait beside the cube; at 3.5 cm it lost
+#: none, model seed 0 none of 6600 (1400-7999; 7 without a limit), and the push and every
+#: other task kept their rates within an episode.
+PANDA = Workspace(base=(-0.6, 0.0), reach=0.79, speed=0.035)
