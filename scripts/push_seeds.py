@@ -1,10 +1,11 @@
-"""The push over model seeds: held-out success per model seed, with and without the drift.
+"""The push over model seeds: held-out success per model seed, with and without the drift
+and the arm's speed limit.
 
 For each ``--model-seeds`` it trains the env's family model (as ``cvae-dmp robot
 --model-seed S`` does) and runs ``--episodes`` pushes from ``--seed`` with the executor as it
-is and with ``Executor.drift = 0``. It writes ``<out>/push_seeds_<env>.json`` (per drift: the
-success rate and failed seeds of each model seed) and prints the rows of the model-seed
-table in docs/robot.md.
+is, with ``Executor.drift = 0`` and with the workspace's ``speed`` removed. It writes
+``<out>/push_seeds_<env>.json`` (per variant: the success rate and failed seeds of each model
+seed) and prints the rows of the model-seed table in docs/robot.md.
 
     python scripts/push_seeds.py --env push --episodes 200
     python scripts/push_seeds.py --env panda-push --episodes 100
@@ -13,8 +14,9 @@ table in docs/robot.md.
 from __future__ import annotations
 
 import argparse
-import functools
+import dataclasses
 import json
+from collections.abc import Callable
 from pathlib import Path
 from unittest import mock
 
@@ -22,7 +24,25 @@ import numpy as np
 from cvae_dmp.robot import runner
 from cvae_dmp.robot.executor import Executor
 
-DRIFTS = {"this executor": 0.5, "without the drift": 0.0}
+#: The executors compared: settings that differ from the runner's.
+VARIANTS: dict[str, dict] = {
+    "this executor": {},
+    "without the drift (drift 0)": {"drift": 0.0},
+    "without the arm's speed limit (speed None)": {"speed": None},
+}
+
+
+def executor_of(variant: dict) -> Callable[..., Executor]:
+    """What the runner builds its executors with, changed by ``variant``: ``drift`` is passed
+    on, ``speed`` replaces the workspace's."""
+    settings = {key: value for key, value in variant.items() if key != "speed"}
+
+    def make(*args, workspace=None, **kwargs) -> Executor:
+        if "speed" in variant and workspace is not None:
+            workspace = dataclasses.replace(workspace, speed=variant["speed"])
+        return Executor(*args, workspace=workspace, **settings, **kwargs)
+
+    return make
 
 
 def main() -> None:
@@ -33,12 +53,12 @@ def main() -> None:
     parser.add_argument("--model-seeds", type=int, nargs="+", default=[0, 1, 2])
     parser.add_argument("--out", default="results/robot")
     args = parser.parse_args()
-    rows: dict[str, dict[int, dict]] = {name: {} for name in DRIFTS}
+    rows: dict[str, dict[int, dict]] = {name: {} for name in VARIANTS}
     for model_seed in args.model_seeds:
         model = runner.train_skills(runner.family_of(args.env), model_seed=model_seed)
-        for name, drift in DRIFTS.items():
-            # The runner builds its executors with the default settings: patch in the drift.
-            with mock.patch.object(runner, "Executor", functools.partial(Executor, drift=drift)):
+        for name, variant in VARIANTS.items():
+            # The runner builds its executors with the default settings: patch in the variant.
+            with mock.patch.object(runner, "Executor", executor_of(variant)):
                 result = runner.run_episodes(args.env, args.episodes, args.seed, model)
             rows[name][model_seed] = {
                 "success_rate": result["success_rate"],
@@ -51,7 +71,7 @@ def main() -> None:
     for name, by_seed in rows.items():
         rates = [100 * r["success_rate"] for r in by_seed.values()]
         cells = " / ".join(f"{rate:g}%" for rate in rates)
-        print(f"| {args.env} {name} (drift {DRIFTS[name]}) | {cells} | {np.mean(rates):.1f}% |")
+        print(f"| {args.env} {name} | {cells} | {np.mean(rates):.1f}% |")
 
 
 if __name__ == "__main__":
