@@ -39,6 +39,12 @@ class Workspace:
     reach: float
     speed: float | None = None
 
+    def __post_init__(self) -> None:
+        if not self.reach > 0:
+            raise ValueError(f"reach: expected a radius > 0 (m), got {self.reach}")
+        if self.speed is not None and not self.speed > 0:
+            raise ValueError(f"speed: expected None or > 0 (m per tick), got {self.speed}")
+
     def clamp(self, point: np.ndarray) -> np.ndarray:
         """``point`` (2,) or (3,) moved towards the base in the plane to within reach
         (heights kept); a copy."""
