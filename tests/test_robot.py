@@ -462,9 +462,14 @@ def test_the_executor_plays_no_stroke_faster_than_its_workspace_allows(model):
     # twice as long as the demos' pace; the grasp keeps its median ticks.
     np.testing.assert_allclose(limited, np.where(closes, skill.ticks, top / speed))
     assert np.all(np.asarray(limited)[~closes] >= 2.0 * np.asarray(executor.ticks)[~closes])
-    for reach, speed, named in ((0.0, None, "reach"), (0.5, 0.0, "speed"), (0.5, -0.01, "speed")):
-        with pytest.raises(ValueError, match=named):
-            Workspace(base=(-0.6, 0.0), reach=reach, speed=speed)
+
+
+@pytest.mark.parametrize(
+    ("reach", "speed", "named"), [(0.0, None, "reach"), (0.5, 0.0, "speed"), (0.5, -0.01, "speed")]
+)
+def test_a_workspace_refuses_a_radius_or_speed_that_is_not_positive(reach, speed, named):
+    with pytest.raises(ValueError, match=named):
+        Workspace(base=(-0.6, 0.0), reach=reach, speed=speed)
 
 
 def test_the_executor_keeps_its_targets_within_the_workspace(model):

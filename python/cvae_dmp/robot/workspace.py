@@ -57,9 +57,6 @@ class Workspace:
 
 
 #: The Panda arm of our environments and panda-gym's. Its speed, 3.5 cm per tick (0.7 of the
-#: action's 5 cm), chosen among none / 4.5 / 4 / 3.5 cm on tuning seeds (docs/robot.md): at
-#: 4.5 and 4 cm the reach of model seed 2 lost 8 and 3 of 400 (seeds 1000-1399), the arm
-#: falling past a target stopped by the executor's wait beside the cube; at 3.5 cm it lost
-#: none, model seed 0 none of 6600 (1400-7999; 7 without a limit), and the push and every
-#: other task kept their rates within an episode.
+#: action's 5 cm), was chosen among none / 4.5 / 4 / 3.5 cm on tuning seeds: the fastest at
+#: which no reach was lost (docs/robot.md, "Choices, measured").
 PANDA = Workspace(base=(-0.6, 0.0), reach=0.79, speed=0.035)
