@@ -1,17 +1,21 @@
-"""Meta-World MT10: one model over the ten tasks, its ablations and the experts, one run.
+"""Meta-World MT50 (or MT10): one model over every task, its ablations and the experts.
 
-It records the Meta-World experts (``--per-task`` demonstrations per task, seeds from
-``cvae_dmp.robot.runner.DEMO_SEED``), trains one CVAE-DMP on all their strokes, and runs
-every method on the same held-out variations (``--episodes`` per task from ``--seed``) with
-the same executor (``cvae-dmp robot --env mt10``). Then the same with ``--few`` demos per
-task, the learned model and the single-demo row only. It writes ``<out>/mt10.json`` and
-``<out>/mt10_<few>demos.json`` (the ``cvae-dmp robot --env mt10 --method ...`` JSON plus the
-recording and training times), ``<out>/mt10.md`` (the table of the docs) and a figure of
-executed hand paths per task in ``--figures``. ``--time-training`` only records and trains
-(both demo counts) and prints their times, for a machine that runs nothing else.
+It records the Meta-World experts (``--per-task`` demonstrations per task, the variations of
+``metaworld.MT1(task, seed=DEMO_SEED)``), finds each task's outline in them, trains one
+CVAE-DMP on all their strokes, and runs every method on the benchmark's variations
+(``metaworld.MT1(task, seed=--seed)``, the first ``--episodes`` per task) with the same
+executor (``cvae-dmp robot --env mt50``): the learned model, the replayed nearest demo and
+the experts on ``--episodes`` variations, the shape-less strokes through the learned
+waypoints and the plain attractor to the goal on the first ``--ablation-episodes``. Then the
+model with ``--few`` demos per task, and, where hand-written specs exist (MT10), the model
+whose strokes are cut and placed by them. It writes ``<out>/<env>.json`` (and
+``<env>_<few>demos.json``, ``<env>_written.json``; the ``cvae-dmp robot --env mt50 --method
+...`` JSON plus the recording and training times) and ``<out>/<env>.md``, the tables of the
+docs, per task and per difficulty group.
 
-    python scripts/metaworld_table.py --episodes 50
-    python scripts/metaworld_table.py --time-training
+    python scripts/metaworld_table.py --env mt50 --episodes 50 --ablation-episodes 10
+    python scripts/metaworld_table.py --env mt10 --written
+    python scripts/metaworld_table.py --env mt50 --table-only
 """
 
 from __future__ import annotations
@@ -19,103 +23,128 @@ from __future__ import annotations
 import argparse
 import json
 from pathlib import Path
+from typing import Any
 
-from cvae_dmp.model import CVAEDMP
+from cvae_dmp.robot.adapters import DIFFICULTY, GROUPS
 from cvae_dmp.robot.runner import run_group, timed_training
+from cvae_dmp.robot.tasks import SPECS
 
-#: The rows of the table, the learned model first.
-METHODS = ("model", "zero-force", "straight-line", "single-demo", "scripted")
-#: The rows of the few-demos run.
-FEW_METHODS = ("model", "single-demo")
+#: The rows run on ``--episodes`` variations, the learned model first.
+METHODS = ("model", "single-demo", "scripted")
+#: The ablations run on the first ``--ablation-episodes`` variations.
+ABLATIONS = ("zero-force-waypoints", "straight-line-waypoints", "zero-force")
+#: The table's columns, in order.
+COLUMNS = ("model", "single-demo", *ABLATIONS[:2], "zero-force", "scripted")
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--env", default="mt50", choices=["mt10", "mt50"])
     parser.add_argument("--episodes", type=int, default=50, help="variations per task")
-    parser.add_argument("--seed", type=int, default=0, help="the first evaluated seed")
+    parser.add_argument(
+        "--ablation-episodes", type=int, default=10, help="variations per task of the ablations"
+    )
+    parser.add_argument("--seed", type=int, default=0, help="the benchmark seed evaluated")
     parser.add_argument("--per-task", type=int, default=10, help="demonstrations per task")
     parser.add_argument("--few", type=int, default=3, help="demonstrations per task, 2nd run")
     parser.add_argument(
-        "--table-only", action="store_true", help="only rewrite mt10.md from the JSON there"
+        "--written", action="store_true", help="also the model of the hand-written specs"
     )
+    parser.add_argument("--workers", type=int, help="worker processes (default: the cores)")
     parser.add_argument(
-        "--time-training", action="store_true", help="only time recording and training"
+        "--table-only", action="store_true", help="only rewrite <env>.md from the JSON there"
     )
     parser.add_argument("--out", default="results/metaworld")
     parser.add_argument("--figures", default="docs/figures/metaworld")
     args = parser.parse_args()
-    if args.time_training:
-        for per_task in (args.per_task, args.few):
-            timing = _train(per_task)[1]
-            print(json.dumps({"per_task": per_task, **timing}))
-        return
+    if args.written and any(task not in SPECS for task in GROUPS[args.env]):
+        parser.error(f"--written: no hand-written specs for every task of {args.env} (mt10 has)")
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     if not args.table_only:
-        runs = ((args.per_task, METHODS, args.figures), (args.few, FEW_METHODS, None))
-        for per_task, methods, figures in runs:
-            result = _run(per_task, methods, args.episodes, args.seed, figures)
-            (out / _name(args, per_task)).write_text(json.dumps(result, indent=2) + "\n")
-            print(per_task, {m: round(r["success_rate"], 3) for m, r in result["methods"].items()})
-    (out / "mt10.md").write_text(_table(out, args))
-
-
-def _name(args: argparse.Namespace, per_task: int) -> str:
-    return "mt10.json" if per_task == args.per_task else f"mt10_{per_task}demos.json"
+        runs: list[tuple[str, dict[str, Any]]] = [
+            ("", {"per_task": args.per_task, "ablations": True, "figures": args.figures}),
+            (f"_{args.few}demos", {"per_task": args.few}),
+        ]
+        if args.written:
+            written = {task: SPECS[task] for task in GROUPS[args.env]}
+            runs.append(("_written", {"per_task": args.per_task, "specs": written}))
+        for suffix, settings in runs:
+            result = _run(args, **settings)
+            (out / f"{args.env}{suffix}.json").write_text(json.dumps(result, indent=2) + "\n")
+            rates = {m: round(r["success_rate"], 3) for m, r in result["methods"].items()}
+            print(suffix or "main", rates)
+    (out / f"{args.env}.md").write_text(_table(out, args))
 
 
 def _run(
-    per_task: int, methods: tuple[str, ...], episodes: int, seed: int, figures: str | None
-) -> dict:
-    """Record, train and run ``methods`` on every MT10 task; the result with its timings."""
-    model, timing = _train(per_task)
-    results = run_group("mt10", methods, episodes, seed, model, render_dir=figures, progress=True)
-    return {"env": "mt10", "per_task": per_task, **timing, "methods": results}
+    args: argparse.Namespace,
+    per_task: int,
+    ablations: bool = False,
+    figures: str | None = None,
+    specs: dict | None = None,
+) -> dict[str, Any]:
+    """Record, train and run on every task of the group; the result with its timings."""
+    model, timing = timed_training(args.env, per_task, progress=True, specs=specs)
+    options = {"model": model, "progress": True, "specs": specs, "workers": args.workers}
+    methods = METHODS if ablations else ("model",)
+    results = run_group(args.env, methods, args.episodes, args.seed, render_dir=figures, **options)
+    if ablations and args.ablation_episodes:
+        results.update(run_group(args.env, ABLATIONS, args.ablation_episodes, args.seed, **options))
+    return {"env": args.env, "per_task": per_task, **timing, "methods": results}
 
 
-def _train(per_task: int) -> tuple[CVAEDMP, dict]:
-    """The model of ``per_task`` expert demos per MT10 task, with the counts and times."""
-    return timed_training("metaworld", per_task, progress=True)
+def _cell(result: dict[str, Any]) -> str:
+    return f"{100 * result['success_rate']:.0f}% ({result['mean_steps']:.0f})"
 
 
 def _table(out: Path, args: argparse.Namespace) -> str:
     """The markdown tables of the JSON results in ``out``."""
-    main_run = json.loads((out / "mt10.json").read_text())
-    few_path = out / _name(args, args.few)
-    few = json.loads(few_path.read_text()) if few_path.is_file() else None
+    main_run = json.loads((out / f"{args.env}.json").read_text())
+    extra = [
+        (f"model, {run['per_task']} demos" if suffix != "_written" else "model, written specs", run)
+        for suffix in (f"_{args.few}demos", "_written")
+        if (path := out / f"{args.env}{suffix}.json").is_file()
+        and (run := json.loads(path.read_text()))
+    ]
     rows = main_run["methods"]
-    episodes = len(next(iter(rows["model"]["tasks"].values()))["episodes"])
-    columns = [(m, rows[m]) for m in METHODS if m in rows]
-    if few is not None:
-        columns += [(f"{m}, {few['per_task']} demos", few["methods"][m]) for m in FEW_METHODS]
+    columns = [(m, rows[m]) for m in COLUMNS if m in rows]
+    columns += [(name, run["methods"]["model"]) for name, run in extra]
+    counts = {name: len(next(iter(r["tasks"].values()))["episodes"]) for name, r in columns}
+    head = "| task | " + " | ".join(f"{name} ({counts[name]})" for name, _ in columns) + " |"
     lines = [
-        f"Success rate (mean steps) on {episodes} held-out variations per task (seeds "
-        f"{args.seed}-{args.seed + episodes - 1}), {main_run['per_task']} demonstrations per task "
-        "unless said. Made by `python scripts/metaworld_table.py`.",
+        f"Success rate (mean steps) on the variations of `metaworld.MT1(task, seed={args.seed})`"
+        f" (their number per task in each column's head), {main_run['per_task']} "
+        "demonstrations per task unless said. Made by `python scripts/metaworld_table.py "
+        f"--env {args.env}`.",
         "",
-        "| task | " + " | ".join(name for name, _ in columns) + " |",
+        head,
         "|" + "---|" * (len(columns) + 1),
     ]
+    for group in DIFFICULTY:
+        present = [(name, r) for name, r in columns if group in r["groups"]]
+        if len(present) == len(columns):
+            cells = [_cell(r["groups"][group]) for _, r in columns]
+            tasks = columns[0][1]["groups"][group]["tasks"]
+            lines.append(f"| **{group}** ({tasks} tasks) | " + " | ".join(cells) + " |")
+    means = [f"**{_cell(r)}**" for _, r in columns]
+    lines += ["| **mean** | " + " | ".join(means) + " |"]
     for task in rows["model"]["tasks"]:
-        cells = [
-            f"{100 * r['tasks'][task]['success_rate']:.0f}% ({r['tasks'][task]['mean_steps']:.0f})"
-            for _, r in columns
-        ]
-        lines.append(f"| {task} | " + " | ".join(cells) + " |")
-    means = [f"**{100 * r['success_rate']:.1f}%** ({r['mean_steps']:.0f})" for _, r in columns]
-    lines += ["| **mean** | " + " | ".join(means) + " |", ""]
+        group = next(g for g, names in DIFFICULTY.items() if task in names)
+        cells = [_cell(r["tasks"][task]) for _, r in columns]
+        lines.append(f"| {task} ({group}) | " + " | ".join(cells) + " |")
     lines += [
-        "| demos per task | demonstrations (strokes) | recording s | training s "
-        "| planning ms / episode: mean | max "
-        f"| model row: evaluation s ({10 * episodes} episodes) |",
+        "",
+        "| run | demonstrations (strokes) | recording s | training s "
+        "| planning ms / episode: mean | max | model row: evaluation s |",
         "|---|---|---|---|---|---|---|",
     ]
-    for run in (main_run, few) if few is not None else (main_run,):
+    for name, run in [("main", main_run), *extra]:
         model = run["methods"]["model"]
         plans = [r["plan_ms"] for r in model["tasks"].values()]
         evaluation = sum(r["seconds"] for r in model["tasks"].values())
         lines.append(
-            f"| {run['per_task']} | {run['demos']} ({run['strokes']}) | {run['record_s']:.0f} "
+            f"| {name} | {run['demos']} ({run['strokes']}) | {run['record_s']:.0f} "
             f"| {run['train_s']:.1f} | {sum(plans) / len(plans):.1f} | {max(plans):.1f} "
             f"| {evaluation:.0f} |"
         )

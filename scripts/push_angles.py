@@ -16,7 +16,8 @@ import json
 
 import numpy as np
 from cvae_dmp.robot.adapters import resolve
-from cvae_dmp.robot.runner import family_of, reset_scenes, run_episodes, train_skills
+from cvae_dmp.robot.episodes import read_scenes
+from cvae_dmp.robot.runner import family_of, run_episodes, train_skills
 
 BANDS = ((0, 15), (15, 30), (30, 45))
 
@@ -37,8 +38,8 @@ def main() -> None:
     args = parser.parse_args()
     model = train_skills(family_of(args.env), model_seed=args.model_seed)
     result = run_episodes(args.env, args.episodes, args.seed, model)
-    seeds = [e["seed"] for e in result["episodes"]]
-    angles = np.array([line_angle(scene) for scene in reset_scenes(*resolve(args.env), seeds)])
+    scenes = read_scenes(*resolve(args.env), args.seed, range(args.episodes))
+    angles = np.array([line_angle(scene) for scene in scenes])
     success = np.array([e["success"] for e in result["episodes"]])
     bands = {}
     for low, high in BANDS:

@@ -21,7 +21,7 @@ from pathlib import Path
 from unittest import mock
 
 import numpy as np
-from cvae_dmp.robot import runner
+from cvae_dmp.robot import episodes, runner
 from cvae_dmp.robot.executor import Executor
 
 #: The executors compared: settings that differ from the runner's.
@@ -57,9 +57,10 @@ def main() -> None:
     for model_seed in args.model_seeds:
         model = runner.train_skills(runner.family_of(args.env), model_seed=model_seed)
         for name, variant in VARIANTS.items():
-            # The runner builds its executors with the default settings: patch in the variant.
-            with mock.patch.object(runner, "Executor", executor_of(variant)):
-                result = runner.run_episodes(args.env, args.episodes, args.seed, model)
+            # Episodes build their executors with the default settings: patch in the variant
+            # (in this process: one worker).
+            with mock.patch.object(episodes, "Executor", executor_of(variant)):
+                result = runner.run_episodes(args.env, args.episodes, args.seed, model, workers=1)
             rows[name][model_seed] = {
                 "success_rate": result["success_rate"],
                 "failed": [e["seed"] for e in result["episodes"] if not e["success"]],

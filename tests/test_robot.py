@@ -33,7 +33,8 @@ def demos() -> Dataset:
 
 @pytest.fixture(scope="module")
 def strokes(demos: Dataset) -> Dataset:
-    return split_strokes(demos)
+    """The demonstrations cut by the hand-written specs (the outline's tests infer them)."""
+    return split_strokes(demos, SPECS)
 
 
 @pytest.fixture(scope="module")
@@ -210,9 +211,9 @@ def test_split_strokes_cuts_each_demo_at_its_events(demos, strokes):
 def test_split_strokes_rejects_demos_without_context(demos):
     bare = Dataset(demos.trajectories, demos.labels, demos.task_names)
     with pytest.raises(ValueError, match="context entries"):
-        split_strokes(bare)
+        split_strokes(bare, SPECS)
     with pytest.raises(ValueError, match="x, y, z, grip"):
-        split_strokes(Dataset.builtin(digits=("1",), n_per_task=2))
+        split_strokes(Dataset.builtin(digits=("1",), n_per_task=2), SPECS)
 
 
 def _skill_data(offset: np.ndarray) -> Dataset:
@@ -507,7 +508,7 @@ def test_the_executor_waits_for_a_lagging_arm_but_not_forever(model):
 @pytest.mark.parametrize("env", ["reach", "pick_place"])
 def test_runner_methods_side_by_side_on_the_same_seeds(model, env):
     methods = ["model", "zero-force", "straight-line-waypoints", "scripted"]
-    results = run_methods(env, methods, 2, seed=7, model=model)
+    results = run_methods(env, methods, 2, seed=7, model=model, specs=SPECS, workers=1)
     for method, result in results.items():
         assert result["method"] == method and result["env"] == env
         assert [e["seed"] for e in result["episodes"]] == [7, 8]
@@ -519,9 +520,10 @@ def test_runner_methods_side_by_side_on_the_same_seeds(model, env):
 
 def test_an_episode_of_a_run_replays_as_a_run_of_its_seed(model):
     """Each scene is planned alone, so no episode depends on the others of its run."""
-    run = run_episodes("push", 4, seed=7, model=model)["episodes"]
+    run = run_episodes("push", 4, seed=7, model=model, specs=SPECS)["episodes"]  # 2 workers
     for index in (1, 3):
-        assert run_episodes("push", 1, seed=7 + index, model=model)["episodes"] == [run[index]]
+        alone = run_episodes("push", 1, seed=7 + index, model=model, specs=SPECS, workers=1)
+        assert [{**e, "index": index} for e in alone["episodes"]] == [run[index]]
 
 
 def test_runner_rejects_bad_input(model):
@@ -534,7 +536,7 @@ def test_runner_rejects_bad_input(model):
     bare = CVAEDMP(ModelConfig(epochs=1, augment_per_demo=1)).fit(
         Dataset.builtin(digits=("1",), n_per_task=2), progress=False
     )
-    with pytest.raises(ValueError, match="push:0"):
+    with pytest.raises(ValueError, match="no strokes of task 'push'"):
         run_episodes("push", 1, model=bare)
 
 
@@ -577,7 +579,7 @@ def test_cli_robot_one_line_errors_write_nothing(tmp_path, capsys):
     argv = ["robot", "--env", "push", "--episodes", "1", "--model", str(digits), "--json", str(out)]
     assert main(argv) == 2
     err = capsys.readouterr().err.strip()
-    assert len(err.splitlines()) == 1 and "push:0" in err
+    assert len(err.splitlines()) == 1 and "no strokes of task 'push'" in err
     assert not out.exists()
     assert set(ALL_METHODS) >= {"model", "scripted"}
 

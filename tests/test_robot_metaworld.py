@@ -1,5 +1,6 @@
-"""Meta-World's MT10 behind the adapter: read / action round trip, seeded variations, the
-experts through the recorder, and executor episodes (two tasks, two episodes each)."""
+"""Meta-World's fifty tasks behind the adapter, on the benchmark's protocol: read / action
+round trip, the benchmark's variations, the experts through the recorder, and executor
+episodes (two tasks, two episodes each)."""
 
 from __future__ import annotations
 
@@ -10,46 +11,76 @@ import pytest
 from cvae_dmp.cli import main
 from cvae_dmp.dynamics import DMPConfig
 from cvae_dmp.model import CVAEDMP, ModelConfig
-from cvae_dmp.robot.adapters import ENTRIES, GROUPS, MT10_TASKS, expand, resolve
+from cvae_dmp.robot.adapters import (
+    DIFFICULTY,
+    ENTRIES,
+    GROUPS,
+    MT10_TASKS,
+    MT50_TASKS,
+    environments,
+    expand,
+    resolve,
+)
 from cvae_dmp.robot.adapters.metaworld import GAIN
 from cvae_dmp.robot.demos import record_many
+from cvae_dmp.robot.outline import infer_specs
 from cvae_dmp.robot.runner import DEMO_SEED, FAMILY_ENVS, run_group, run_methods
 from cvae_dmp.robot.skills import split_strokes
 from cvae_dmp.robot.tasks import spec_for
 
-pytest.importorskip(
+metaworld = pytest.importorskip(
     "metaworld", reason="Meta-World is not installed: pip install 'cvae_dmp[metaworld]'"
 )
+
+policies = pytest.importorskip("metaworld.policies")
 
 TASKS = ("reach-v3", "push-v3")
 
 
-def test_mt10_names_groups_and_specs():
-    assert len(MT10_TASKS) == 10 and FAMILY_ENVS["metaworld"] == MT10_TASKS
+def test_the_task_lists_are_the_benchmarks():
+    assert tuple(metaworld.env_dict.MT50_V3) == MT50_TASKS
+    assert tuple(metaworld.env_dict.MT10_V3) == MT10_TASKS
+    assert sorted(t for names in DIFFICULTY.values() for t in names) == sorted(MT50_TASKS)
+    assert [len(names) for names in DIFFICULTY.values()] == [28, 11, 6, 5]
+    assert set(policies.ENV_POLICY_MAP) >= set(MT50_TASKS)
+
+
+def test_mt50_names_groups_and_specs():
+    assert FAMILY_ENVS["mt10"] == MT10_TASKS and FAMILY_ENVS["mt50"] == MT50_TASKS
     assert expand("mt10") == GROUPS["mt10"] == MT10_TASKS and expand("push") == ("push",)
-    for task in MT10_TASKS:
+    assert expand("mt50") == MT50_TASKS
+    for task in MT50_TASKS:
         adapter, name = resolve(task)
         assert (adapter.family, name, adapter.max_steps(task)) == ("metaworld", task, 500)
+    for task in MT10_TASKS:
         assert spec_for(task).task == task
-    with pytest.raises(ValueError, match=r"window-close-v3.*got 'mt50'"):
-        expand("mt50")
+    with pytest.raises(ValueError, match=r"window-close-v3.*got 'mt100'"):
+        expand("mt100")
     with pytest.raises(ValueError, match="window-close-v3"):
-        resolve("push-v2")[0].make("push-v2")
+        resolve("push-v3")[0].make("push-v2")
 
 
 @pytest.mark.parametrize("task", TASKS)
-def test_read_action_round_trip_and_seeded_variations(task):
+def test_read_action_round_trip_and_the_benchmarks_variations(task):
     adapter, _ = resolve(task)
-    env = adapter.make(task)
-    try:
-        obs, _ = env.reset(seed=7)
+    benchmark = metaworld.MT1(task, seed=5)
+    with environments(adapter, task) as environment:
+        env = environment()
+        obs, _ = adapter.reset(env, task, 5, 3)
         entries = adapter.read(obs)
-        for key, size in ENTRIES.items():
+        for key, size in {**ENTRIES, "object2": 3}.items():
             assert entries[key].shape == (size,) and entries[key].dtype == np.float64
         np.testing.assert_array_equal(entries["ee"], obs[0:3])
         np.testing.assert_array_equal(entries["object"], obs[4:7])
+        np.testing.assert_array_equal(entries["object2"], obs[11:14])
         np.testing.assert_array_equal(entries["goal"], obs[36:39])
-        np.testing.assert_allclose(entries["goal"], env.unwrapped._target_pos, atol=1e-6)
+        # the variation is the benchmark's: its 3rd train task, set through the public API
+        reference = benchmark.train_classes[task]()
+        reference.set_task(benchmark.train_tasks[3])
+        reference.reset()
+        np.testing.assert_allclose(entries["goal"], reference._target_pos, atol=1e-6)
+        reference.close()
+        assert environment() is env  # one environment serves a task's episodes
         move = np.array([0.5, -0.25, 1.0])
         action = adapter.action(entries, entries["ee"] + move / GAIN, 1.0)
         np.testing.assert_allclose(action, [*move, 1.0], atol=1e-6)
@@ -62,12 +93,27 @@ def test_read_action_round_trip_and_seeded_variations(task):
             errors.append(np.linalg.norm(up["ee"] - target))
         # the hand reaches the target, then rings about it (the mocap lags at gain 50)
         assert min(errors[:10]) < 0.01 and max(errors[10:]) < 0.025
-        again = env.reset(seed=7)[0]
-        other = env.reset(seed=8)[0]
-    finally:
-        env.close()
-    np.testing.assert_array_equal(again[36:39], obs[36:39])
-    assert np.linalg.norm(other[36:39] - obs[36:39]) > 1e-3
+        again = adapter.read(adapter.reset(env, task, 5, 3)[0])
+        other = adapter.read(adapter.reset(env, task, 5, 4)[0])
+        with pytest.raises(ValueError, match="50 variations"):
+            adapter.reset(env, task, 5, 50)
+    np.testing.assert_array_equal(again["raw"], entries["raw"])  # the same episode start
+    assert np.linalg.norm(other["goal"] - entries["goal"]) > 1e-3
+
+
+def test_the_reset_observation_shows_the_scene_as_it_is():
+    """window-close's handle reads 0.2 m off in Meta-World's own reset observation."""
+    task = "window-close-v3"
+    adapter, _ = resolve(task)
+    benchmark = metaworld.MT1(task, seed=0)
+    with environments(adapter, task) as environment:
+        env = environment()
+        scene = adapter.read(adapter.reset(env, task, 0, 0)[0])
+        stale = env.unwrapped.reset()[0]  # the benchmark's reset, as set by adapter.reset
+        settled = env.step(np.array([0.0, 0.0, 0.0, -1.0], dtype=np.float32))[0]
+    assert benchmark.train_tasks  # built (cached) by the adapter too
+    assert np.linalg.norm(stale[4:7] - settled[4:7]) > 0.1
+    np.testing.assert_allclose(scene["object"], settled[4:7], atol=1e-3)
 
 
 @pytest.fixture(scope="module")
@@ -93,21 +139,25 @@ def test_the_experts_are_recorded_with_their_grip(demos):
 @pytest.fixture(scope="module")
 def model(demos):
     """A tiny CVAE-DMP on the strokes of :data:`TASKS` alone."""
-    strokes = split_strokes(demos)
+    strokes = split_strokes(demos, infer_specs(demos))
     dmp = DMPConfig(n_dims=4, n_steps=strokes.n_steps, scaling="upright")
     return CVAEDMP(ModelConfig(epochs=2, augment_per_demo=1), dmp).fit(strokes, progress=False)
 
 
 def test_executor_and_expert_episodes(model):
     for task in TASKS:
-        results = run_methods(task, ["straight-line", "scripted"], 2, seed=0, model=model)
+        results = run_methods(
+            task, ["straight-line", "scripted"], 2, seed=0, model=model, workers=1
+        )
         for method, result in results.items():
-            assert [r["seed"] for r in result["episodes"]] == [0, 1], method
+            assert [r["index"] for r in result["episodes"]] == [0, 1], method
             assert all(1 <= r["steps"] <= 500 for r in result["episodes"]), method
             assert np.isfinite(result["final_error"]), method
         assert results["scripted"]["success_rate"] == 1.0
-    reach = run_methods("reach-v3", ["straight-line"], 2, seed=0, model=model)["straight-line"]
-    assert reach["success_rate"] == 1.0
+    reach = run_methods("reach-v3", ["straight-line"], 2, seed=0, model=model, workers=2)
+    assert reach["straight-line"]["success_rate"] == 1.0
+    with pytest.raises(ValueError, match="50 variations"):
+        run_methods("reach-v3", ["scripted"], 51, workers=1)
 
 
 def test_cli_robot_mt10_reports_each_task_and_their_mean(model, tmp_path):
@@ -115,30 +165,42 @@ def test_cli_robot_mt10_reports_each_task_and_their_mean(model, tmp_path):
     model.save(path)
     argv = ["robot", "--env", "mt10", "--tasks", "push-v3", "reach-v3", "--method",
             "straight-line", "--episodes", "1", "--seed", "4", "--model", str(path),
-            "--json", str(out), "--render", str(figures)]  # fmt: skip
+            "--json", str(out), "--render", str(figures), "--workers", "1"]  # fmt: skip
     assert main(argv) == 0
     result = json.loads(out.read_text())
     assert (result["env"], result["method"]) == ("mt10", "straight-line")
     assert list(result["tasks"]) == list(TASKS)  # the group's order
     for task, metrics in result["tasks"].items():
-        assert (metrics["env"], [e["seed"] for e in metrics["episodes"]]) == (task, [4])
+        assert (metrics["env"], [e["index"] for e in metrics["episodes"]]) == (task, [0])
         assert (figures / task / "paths.png").stat().st_size > 0
+        assert (figures / task / "straight-line.gif").stat().st_size > 0
     rates = [m["success_rate"] for m in result["tasks"].values()]
     steps = [m["mean_steps"] for m in result["tasks"].values()]
     assert result["success_rate"] == np.mean(rates) and result["mean_steps"] == np.mean(steps)
+    assert result["groups"] == {
+        "easy": {"success_rate": rates[0], "mean_steps": steps[0], "tasks": 1},
+        "hard": {"success_rate": rates[1], "mean_steps": steps[1], "tasks": 1},
+    }
 
 
 def test_run_group_and_cli_reject_bad_tasks_before_any_episode(model, tmp_path, capsys):
     with pytest.raises(ValueError, match=r"\['push-v2'\] not in mt10.*window-close-v3"):
         run_group("mt10", ["scripted"], 1, tasks=["push-v2"])
-    with pytest.raises(ValueError, match="door-open-v3:0"):
+    with pytest.raises(ValueError, match="no strokes of task 'door-open-v3'"):
         run_group("mt10", ["model"], 1, model=model, tasks=["reach-v3", "door-open-v3"])
+    with pytest.raises(ValueError, match="difficulty"):
+        run_group("mt50", ["scripted"], 1, difficulty="hardest")
     path, out = tmp_path / "m.pt", tmp_path / "r.json"
     model.save(path)
     for extra, named in (
         (["--env", "mt10", "--tasks", "push-v2"], "push-v2"),
         (["--env", "push-v3", "--tasks", "push-v3"], "--tasks"),
-        (["--env", "mt10", "--tasks", "window-open-v3"], "window-open-v3:0"),
+        (["--env", "mt10", "--tasks", "window-open-v3"], "window-open-v3"),
+        (["--env", "mt50", "--group", "hardest"], "--group"),
+        (["--env", "mt10", "--group", "hard"], "--group"),
+        (["--env", "mt50", "--workers", "0"], "--workers"),
+        (["--env", "mt50", "--tasks", "push-v3", "--group", "easy"], "easy"),
+        (["--env", "mt51"], "mt50"),
     ):
         argv = ["robot", *extra, "--episodes", "1", "--model", str(path), "--json", str(out)]
         assert main(argv) == 2

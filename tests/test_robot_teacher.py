@@ -6,9 +6,10 @@ import gymnasium
 import numpy as np
 import pytest
 from cvae_dmp.cli import load_dataset, main
-from cvae_dmp.robot.adapters import ENTRIES, ENV_NAMES, MT10_TASKS, displacement, resolve
+from cvae_dmp.robot.adapters import ENTRIES, ENV_NAMES, MT50_TASKS, displacement, resolve
 from cvae_dmp.robot.demos import record, record_many, run_episode
 from cvae_dmp.robot.envs import ACTION_SCALE, CUBE_MASS, ENV_IDS, MAX_STEPS, WALL_HALF
+from cvae_dmp.robot.outline import infer_specs
 from cvae_dmp.robot.skills import split_strokes
 from cvae_dmp.robot.teacher import teacher_policy
 
@@ -38,7 +39,7 @@ def _ee(env: gymnasium.Env) -> np.ndarray:
 
 
 def test_resolve_names_families_and_rejects_unknown():
-    assert (*PYBULLET_ENVS, *MT10_TASKS) == ENV_NAMES
+    assert (*PYBULLET_ENVS, *MT50_TASKS) == ENV_NAMES
     for name in PYBULLET_ENVS:
         adapter, task = resolve(name)
         panda = name.startswith("panda")
@@ -219,7 +220,7 @@ def test_record_shapes_context_and_npz_round_trip(tmp_path):
     assert main(["demos", "--env", "reach", "--env", "pick_place", "--per-task", "2",
                  "--seed", "5000", "--steps", "30", "--out", str(out)]) == 0  # fmt: skip
     loaded = load_dataset(str(out), "npz", None)
-    strokes = split_strokes(data)
+    strokes = split_strokes(data, infer_specs(data))
     np.testing.assert_array_equal(loaded.trajectories, strokes.trajectories)
     assert loaded.task_names == strokes.task_names
     for name, values in strokes.context.items():

@@ -22,7 +22,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         From ``ArgumentParser.add_subparsers()``; the ``robot`` parser's ``run`` default
         runs the command (as for the other ``cvae-dmp`` subcommands).
     """
-    from cvae_dmp.robot.adapters import ENV_NAMES, GROUPS
+    from cvae_dmp.robot.adapters import DIFFICULTY, ENV_NAMES, GROUPS
     from cvae_dmp.robot.runner import ALL_METHODS
 
     parser = subparsers.add_parser(
@@ -34,12 +34,28 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         "seeds the evaluation never uses. A group (mt10) runs each of its tasks and reports "
         "the mean over them.",
     )
-    parser.add_argument("--env", choices=(*ENV_NAMES, *GROUPS), required=True)
+    parser.add_argument(
+        "--env",
+        required=True,
+        metavar="ENV",
+        help=f"an environment or a group: {', '.join((*GROUPS, *ENV_NAMES))}",
+    )
     parser.add_argument(
         "--tasks",
         nargs="+",
         metavar="TASK",
         help="with a group --env: only these of its tasks (e.g. push-v3 peg-insert-side-v3)",
+    )
+    parser.add_argument(
+        "--group",
+        metavar="GROUP",
+        help=f"with --env mt50: only the tasks of this difficulty group ({', '.join(DIFFICULTY)})",
+    )
+    parser.add_argument(
+        "--workers",
+        type=int,
+        help="worker processes that play the episodes (default: the number of cores); the "
+        "results do not depend on it",
     )
     parser.add_argument(
         "--method",
@@ -68,7 +84,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--render",
         metavar="DIR",
-        help="write paths.png (executed paths per method) there; <task>/paths.png for a group",
+        help="write paths.png (executed paths per method) and <method>.gif (camera frames of "
+        "the first method's first episode) there; in <task>/ for a group",
     )
     parser.set_defaults(run=run)
 
@@ -86,24 +103,46 @@ def run(args: argparse.Namespace) -> dict:
     Raises
     ------
     ValueError
-        For ``--tasks`` without a group ``--env``, ``--context`` with ``--model``, and as
-        the runner's functions.
+        For an unknown ``--env``, ``--tasks`` without a group ``--env``, ``--group`` without
+        ``--env mt50``, ``--workers`` below 1, ``--context`` with ``--model``, and as the
+        runner's functions; before any long work.
     """
+    from cvae_dmp._files import write_atomically
     from cvae_dmp.model import CVAEDMP
-    from cvae_dmp.robot.adapters import GROUPS
+    from cvae_dmp.robot.adapters import DIFFICULTY, GROUPS, expand
     from cvae_dmp.robot.runner import ALL_METHODS, run_group, run_methods
 
     methods = list(ALL_METHODS) if "all" in args.method else list(dict.fromkeys(args.method))
+    expand(args.env)
     group = args.env in GROUPS
     if args.tasks and not group:
         raise ValueError(f"--tasks: only with a group --env ({', '.join(GROUPS)})")
+    if args.group and args.env != "mt50":
+        raise ValueError(f"--group: only with --env mt50, got --env {args.env}")
+    if args.group and args.group not in DIFFICULTY:
+        raise ValueError(f"--group: expected one of {list(DIFFICULTY)}, got {args.group!r}")
+    if args.workers is not None and args.workers < 1:
+        raise ValueError(f"--workers: expected at least 1, got {args.workers}")
     if args.context and args.model:
         raise ValueError("--context: only for the model trained here (without --model)")
     model = CVAEDMP.load(args.model) if args.model else None
-    options = {"progress": True, "model_seed": args.model_seed, "context": args.context}
+    options = {
+        "progress": True,
+        "model_seed": args.model_seed,
+        "context": args.context,
+        "workers": args.workers,
+    }
     if group:
         results = run_group(
-            args.env, methods, args.episodes, args.seed, model, args.tasks, args.render, **options
+            args.env,
+            methods,
+            args.episodes,
+            args.seed,
+            model,
+            args.tasks,
+            args.render,
+            difficulty=args.group,
+            **options,
         )
     else:
         results = run_methods(
@@ -111,11 +150,13 @@ def run(args: argparse.Namespace) -> dict:
         )
     result = results[methods[0]] if len(methods) == 1 else {"env": args.env, "methods": results}
     if args.json:
-        Path(args.json).write_text(json.dumps(result, indent=2) + "\n")
+        text = json.dumps(result, indent=2) + "\n"
+        write_atomically(args.json, lambda stream: stream.write(text.encode()))
     for method, metrics in results.items():
         summary = {key: metrics[key] for key in ("success_rate", "mean_steps")}
         if group:
             summary["tasks"] = {t: r["success_rate"] for t, r in metrics["tasks"].items()}
+            summary["groups"] = {g: r["success_rate"] for g, r in metrics["groups"].items()}
         else:
             summary["final_error"] = metrics["final_error"]
         print(json.dumps({"env": args.env, "method": method, **summary, "episodes": args.episodes}))
@@ -171,7 +212,8 @@ def add_demos_parser(subparsers: argparse._SubParsersAction) -> None:
 
 
 def run_demos(args: argparse.Namespace) -> None:
-    """Record the demonstrations of parsed ``demos`` arguments and write them.
+    """Record the demonstrations of parsed ``demos`` arguments, find their outlines, and write
+    their strokes; print the outline of each task.
 
     Raises
     ------
@@ -181,6 +223,7 @@ def run_demos(args: argparse.Namespace) -> None:
     """
     from cvae_dmp.robot.adapters import expand
     from cvae_dmp.robot.demos import record_many
+    from cvae_dmp.robot.outline import infer_specs
     from cvae_dmp.robot.skills import split_strokes
 
     names = [name for group in args.env for name in expand(group)]
@@ -192,7 +235,8 @@ def run_demos(args: argparse.Namespace) -> None:
         demos = record_many(
             names, args.per_task, args.seed, args.steps, progress=True, linger=args.linger
         )
-        dataset = split_strokes(demos)
+        specs = infer_specs(demos)
+        dataset = split_strokes(demos, specs)
     for warning in caught:
         print(f"cvae-dmp demos: {warning.message}", file=sys.stderr)
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -201,3 +245,6 @@ def run_demos(args: argparse.Namespace) -> None:
         f"{name} {int((dataset.labels == k).sum())}" for k, name in enumerate(dataset.task_names)
     )
     print(f"recorded {len(demos)} demonstrations, {len(dataset)} strokes ({counts}) to {out}")
+    print("outlines found in them:")
+    for task, spec in specs.items():
+        print(f"  {task}: {spec.describe()}")

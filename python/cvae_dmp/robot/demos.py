@@ -10,8 +10,10 @@ issued from it; the last sample keeps the last command. The expert goes on for
 stroke learned from a demonstration does not end, and is not timed, at the moment the object
 crossed the success radius. The ``(x, y, z, grip)`` path is resampled in time to
 ``n_steps`` samples (linear interpolation over the tick index). Failed episodes are
-skipped. Each demonstration keeps its context: the ``object`` and ``goal`` positions of
-the reset observation and ``steps``, the number of ticks it took.
+skipped. Each demonstration keeps its context (:func:`context_sizes`): the positions of
+the adapter's anchor entries in the reset observation (``object``, ``goal``; Meta-World's
+``object2`` too), the events (each mover's motion onset, the first grip change) and
+``steps``, the number of ticks it took.
 """
 
 from __future__ import annotations
@@ -24,15 +26,15 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from cvae_dmp.data import Dataset, resample
-from cvae_dmp.robot.adapters import Adapter, resolve
+from cvae_dmp.robot.adapters import Adapter, environments, resolve
 from cvae_dmp.robot.teacher import Policy
 
 __all__ = [
-    "CONTEXT",
     "DEFAULT_PER_TASK",
     "LINGER",
     "MOVED",
     "REST_SPEED",
+    "context_sizes",
     "motion_onset",
     "record",
     "record_many",
@@ -41,14 +43,6 @@ __all__ = [
 
 #: Demonstrations per task when ``per_task`` is None.
 DEFAULT_PER_TASK = 10
-#: The context entries stored per demonstration, with their sizes.
-CONTEXT: dict[str, int] = {
-    "object": 3,
-    "goal": 3,
-    "object_moves": 1,
-    "grip_changes": 1,
-    "steps": 1,
-}
 #: Ticks a demonstration goes on after the first success (within the steps limit). Measured
 #: with the learned push and the executor's 1.5 cm wait on tuning seeds 1000-1199: 0 ticks
 #: 96.5%, 3 ticks 99% on ours, 97% / 96.5% on panda-gym's; MT10 unchanged (99.5% on
@@ -60,6 +54,18 @@ MOVED = 0.005
 #: settling after its reset (0.1-0.5 mm per tick) or an open drawer creeping shut (at most
 #: 0.4 mm) rests; a pushed, pulled or lifted object moves 0.7 mm per tick or more.
 REST_SPEED = 0.0005
+
+
+def context_sizes(adapter: Adapter) -> dict[str, int]:
+    """The context entries a demonstration of ``adapter``'s family keeps, with their sizes:
+    each anchor entry at reset (3), ``<mover>_moves`` per mover and ``grip_changes`` (the
+    fractions of the episode at which they happen, 1 if never), and ``steps``."""
+    return {
+        **{name: 3 for name in adapter.anchors},
+        **{f"{name}_moves": 1 for name in adapter.movers},
+        "grip_changes": 1,
+        "steps": 1,
+    }
 
 
 def motion_onset(positions: np.ndarray) -> int | None:
@@ -101,9 +107,11 @@ def run_episode(
     env: gymnasium.Env,
     policy: Policy,
     seed: int,
+    index: int = 0,
     linger: int = LINGER,
 ) -> tuple[np.ndarray, dict[str, np.ndarray], bool]:
-    """One closed-loop episode of ``policy`` in ``env``, reset with ``seed``.
+    """One closed-loop episode of ``policy`` in ``env``: episode ``index`` of a run with seed
+    ``seed`` (:meth:`~cvae_dmp.robot.adapters.Adapter.reset`).
 
     It ends ``linger`` ticks after the first success (a termination on success is passed
     over: ours and panda-gym's environments step on after it), at the steps limit, on
@@ -118,7 +126,7 @@ def run_episode(
         Made by ``adapter.make(task)``.
     policy : Policy
         A fresh policy: entries -> (end-effector target (3,), grip in [0, 1]).
-    seed : int
+    seed, index : int
     linger : int
         Ticks recorded after the first success, at least 0.
 
@@ -129,11 +137,11 @@ def run_episode(
         :meth:`~cvae_dmp.robot.adapters.Adapter.demonstrated`) and the grip
         commanded from it (the last sample repeats the last command).
     context : dict of str to ndarray
-        ``object`` (3,) and ``goal`` (3,) of the reset observation, ``object_moves`` (1,) the
-        fraction of the episode at which the object started to move (the tick before
-        :func:`motion_onset`; 1 if it never moved: the moment of the contact of a push or
-        the lift of a grasp), ``grip_changes`` (1,) the fraction of the tick
-        before the gripper command first changed (1 if never), ``steps`` (1,) = T.
+        :func:`context_sizes`: each anchor entry (3,) of the reset observation,
+        ``<mover>_moves`` (1,) the fraction of the episode at which the mover started to
+        move (the tick before :func:`motion_onset`; 1 if it never moved: the moment of the
+        contact of a push or the lift of a grasp), ``grip_changes`` (1,) the fraction of the
+        tick before the gripper command first changed (1 if never), ``steps`` (1,) = T.
     success : bool
         Whether the episode succeeded at some tick.
 
@@ -144,10 +152,11 @@ def run_episode(
     """
     if linger < 0:
         raise ValueError(f"linger: expected >= 0, got {linger}")
-    obs, info = env.reset(seed=seed)
+    obs, info = adapter.reset(env, task, seed, index)
     entries = adapter.read(obs)
-    context = {"object": entries["object"], "goal": entries["goal"]}
-    positions, grips, objects = [entries["ee"]], [], [entries["object"]]
+    context = {name: entries[name] for name in adapter.anchors}
+    positions, grips = [entries["ee"]], []
+    movers = {name: [entries[name]] for name in adapter.movers}
     limit = adapter.max_steps(task)
     since = 0 if adapter.success(info) else None  # ticks since the first success
     while len(grips) < limit and (since is None or since < linger):
@@ -156,7 +165,8 @@ def run_episode(
         obs, _, terminated, truncated, info = env.step(adapter.action(entries, target, grip))
         before, entries = entries, adapter.read(obs)
         positions.append(adapter.demonstrated(before, target, entries))
-        objects.append(entries["object"])
+        for name, track in movers.items():
+            track.append(entries[name])
         if since is not None:
             since += 1
         elif adapter.success(info):
@@ -166,8 +176,10 @@ def run_episode(
     grips.append(grips[-1] if grips else 0.0)
     path = np.column_stack([np.array(positions), np.array(grips)])
     ticks = len(positions) - 1
-    onset = motion_onset(np.array(objects))
-    context["object_moves"] = np.array([1.0 if onset is None else (onset - 1) / max(ticks, 1)])
+    for name, track in movers.items():
+        onset = motion_onset(np.array(track))
+        moves = 1.0 if onset is None else (onset - 1) / max(ticks, 1)
+        context[f"{name}_moves"] = np.array([moves])
     changed = np.flatnonzero(np.array(grips) != grips[0])
     change = (changed[0] - 1) / max(ticks, 1) if changed.size else 1.0
     context["grip_changes"] = np.array([max(change, 0.0)])
@@ -186,9 +198,11 @@ def record(
 ) -> Dataset:
     """Successful expert demonstrations of one environment.
 
-    Episodes run on seeds ``seed, seed + 1, ...``, each in a fresh environment, until
-    ``per_task`` have succeeded, at most ``2 * per_task + 10`` of them; failures are
-    skipped with a warning that counts them.
+    Episodes ``0, 1, ...`` of a run with seed ``seed`` (seeds ``seed, seed + 1, ...``; the
+    variations of Meta-World's ``MT1(task, seed)``), each in a fresh environment unless the
+    adapter reuses one, run until ``per_task`` have succeeded, at most
+    ``2 * per_task + 10`` of them (at most 50 on Meta-World); failures are skipped with a
+    warning that counts them.
 
     Parameters
     ----------
@@ -215,7 +229,7 @@ def record(
     Dataset
         ``trajectories`` (B, n_steps, 4) of ``(x, y, z, grip)`` in metres and [0, 1],
         one task named by the env's task (``"reach"``, ``"push"``, ``"pick_place"``),
-        ``context`` ``object`` (B, 3), ``goal`` (B, 3), ``steps`` (B, 1).
+        ``context`` of :func:`context_sizes` (B, k) each.
         B = ``per_task`` unless the tries ran out (then fewer, with a warning).
 
     Raises
@@ -234,37 +248,36 @@ def record(
         raise ValueError(f"linger: expected >= 0, got {linger}")
     make_policy = adapter.expert if policy is None else policy
     tries = 2 * wanted + 10
+    if adapter.max_episodes is not None:
+        tries = min(tries, adapter.max_episodes)
     paths, contexts, failed = [], [], []
     bar = tqdm(total=wanted, desc=f"demos {env_name}", disable=not progress, leave=False)
-    for episode_seed in range(seed, seed + tries):
-        if len(paths) == wanted:
-            break
-        env = adapter.make(task)  # fresh: an episode depends on its seed alone
-        try:
+    with environments(adapter, task) as environment:
+        for index in range(tries):
+            if len(paths) == wanted:
+                break
             path, context, success = run_episode(
-                adapter, task, env, make_policy(task), episode_seed, linger
+                adapter, task, environment(), make_policy(task), seed, index, linger
             )
-        finally:
-            env.close()
-        if not success:
-            failed.append(episode_seed)
-            continue
-        paths.append(resample(path, n_steps, by="index"))
-        contexts.append(context)
-        bar.update()
+            if not success:
+                failed.append(index)
+                continue
+            paths.append(resample(path, n_steps, by="index"))
+            contexts.append(context)
+            bar.update()
     bar.close()
     if not paths:
         raise ValueError(
-            f"{env_name}: no successful episode on seeds {seed}..{seed + tries - 1}: "
+            f"{env_name}: no successful episode in episodes 0..{tries - 1} of seed {seed}: "
             "nothing to record"
         )
     if failed:
         warnings.warn(
-            f"{env_name}: skipped {len(failed)} failed episodes (seeds {failed}); "
+            f"{env_name}: skipped {len(failed)} failed episodes ({failed} of seed {seed}); "
             f"recorded {len(paths)} of {wanted}",
             stacklevel=2,
         )
-    context = {name: np.stack([c[name] for c in contexts]) for name in CONTEXT}
+    context = {name: np.stack([c[name] for c in contexts]) for name in context_sizes(adapter)}
     return Dataset(np.stack(paths), np.zeros(len(paths), dtype=np.int64), (task,), context)
 
 
@@ -292,7 +305,8 @@ def record_many(
     -------
     Dataset
         The demonstrations in the order of ``env_names``, tasks named by task
-        (``"reach"``, ``"push"``, ``"pick_place"``), with their context.
+        (``"reach"``, ``"push"``, ``"pick_place"``), with the context entries that every
+        environment's demonstrations have.
 
     Raises
     ------
@@ -305,9 +319,10 @@ def record_many(
     if len(set(tasks)) != len(tasks):
         raise ValueError(f"env_names: {list(env_names)} repeat a task ({tasks})")
     parts = [record(name, per_task, seed, n_steps, policy, progress, linger) for name in env_names]
+    shared = [name for name in parts[0].context if all(name in part.context for part in parts)]
     return Dataset(
         np.concatenate([part.trajectories for part in parts]),
         np.concatenate([np.full(len(part), k, dtype=np.int64) for k, part in enumerate(parts)]),
         tuple(tasks),
-        {name: np.concatenate([part.context[name] for part in parts]) for name in CONTEXT},
+        {name: np.concatenate([part.context[name] for part in parts]) for name in shared},
     )

@@ -41,7 +41,7 @@ import numpy as np
 from cvae_dmp.data import Dataset
 from cvae_dmp.dynamics import DMPConfig, fit_weights, forcing, rollout
 from cvae_dmp.model import CVAEDMP
-from cvae_dmp.robot.tasks import SPECS, TaskSpec
+from cvae_dmp.robot.tasks import TaskSpec
 
 __all__ = [
     "METHODS",
@@ -122,7 +122,7 @@ def _cut(y: np.ndarray, begin: float, end: float, n_steps: int) -> np.ndarray:
     return (1.0 - frac) * y[low] + frac * y[low + 1]
 
 
-def split_strokes(demos: Dataset, specs: Mapping[str, TaskSpec] = SPECS) -> Dataset:
+def split_strokes(demos: Dataset, specs: Mapping[str, TaskSpec]) -> Dataset:
     """The demonstrations cut into their strokes, one task per stroke.
 
     Parameters
@@ -132,14 +132,17 @@ def split_strokes(demos: Dataset, specs: Mapping[str, TaskSpec] = SPECS) -> Data
         entries (B, 3), the event times (B, 1) of the waypoints (``<entry>_moves``,
         ``grip_changes``: fractions of the episode), ``steps`` (B, 1).
     specs : mapping of str to TaskSpec
-        The spec of each task of ``demos`` (by default :data:`~cvae_dmp.robot.tasks.SPECS`).
+        The spec of each task of ``demos``: found in them
+        (:func:`~cvae_dmp.robot.outline.infer_specs`) or written
+        (:data:`~cvae_dmp.robot.tasks.SPECS`); only their events matter here.
 
     Returns
     -------
     Dataset
         Strokes ``(S, L, 4)``, tasks ``spec.stroke_names()`` in task order, and the context of
-        their demonstration plus ``ticks`` (S, 1), the stroke's length in control ticks, and
-        ``demo`` (S, 1), the demonstration's index among its task's.
+        their demonstration plus ``ticks`` (S, 1), the stroke's length in control ticks,
+        ``demo`` (S, 1), the demonstration's index among its task's, and ``cut`` (S, 2),
+        where the stroke begins and ends as fractions of its demonstration.
 
     Raises
     ------
@@ -154,7 +157,7 @@ def split_strokes(demos: Dataset, specs: Mapping[str, TaskSpec] = SPECS) -> Data
         )
     last = demos.n_steps - 1
     strokes, labels, names, context = [], [], [], {name: [] for name in demos.context}
-    context.update(ticks=[], demo=[])
+    context.update(ticks=[], demo=[], cut=[])
     for task_index, task in enumerate(demos.task_names):
         if task not in specs:
             raise ValueError(f"demonstrations: no task spec for {task!r}; known: {list(specs)}")
@@ -189,6 +192,7 @@ def split_strokes(demos: Dataset, specs: Mapping[str, TaskSpec] = SPECS) -> Data
                 steps = demos.context["steps"][i, 0]
                 context["ticks"].append([steps * (cut[stroke + 1] - cut[stroke])])
                 context["demo"].append([float(number)])
+                context["cut"].append([cut[stroke], cut[stroke + 1]])
     return Dataset(
         np.stack(strokes),
         np.array(labels, dtype=np.int64),

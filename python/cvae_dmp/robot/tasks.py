@@ -2,12 +2,16 @@
 
 A spec names observation entries (those of :meth:`~cvae_dmp.robot.adapters.Adapter.read`)
 and events of the demonstrations. The motion is a chain of strokes, each ending at a
-:class:`Waypoint`: near an entry, at an event of the demonstrations (the moment the entry
+:class:`Waypoint`: near an entry, at an event of the demonstrations (the moment an object
 starts to move, as at the contact of a push or the lift of a grasp; the moment the gripper
 command first changes; the end of the episode). Two entries may orient the waypoints by their
 horizontal direction. Where exactly each stroke ends relative to its entry, with which grip,
 and how long it takes, is learned from the demonstrations (:mod:`cvae_dmp.robot.skills`):
 no offsets, heights, phases or thresholds are written here.
+
+Specs are found in the demonstrations (:mod:`cvae_dmp.robot.outline`); the hand-written
+ones of :data:`SPECS` are references that the inferred outlines are tested and measured
+against.
 """
 
 from __future__ import annotations
@@ -31,22 +35,30 @@ class Waypoint:
     entry : str
         The observation entry the stroke ends near (plus an offset learned from the demos).
     event : {"moves", "grip", "end"}
-        When: as ``entry`` starts to move, as the gripper command first changes, or at the
-        end of the demonstration.
+        When: as the object ``of`` starts to move, as the gripper command first changes, or
+        at the end of the demonstration.
+    of : str or None
+        For ``"moves"``, the object whose motion times it (``entry`` when not given); None
+        for the other events.
     """
 
     entry: str
     event: str = "end"
+    of: str | None = None
 
     def __post_init__(self) -> None:
         if self.event not in EVENTS:
             raise ValueError(f"event: expected one of {list(EVENTS)}, got {self.event!r}")
+        if self.event != "moves" and self.of is not None:
+            raise ValueError(f"of: only a 'moves' event names an object, got {self.of!r}")
+        if self.event == "moves" and self.of is None:
+            object.__setattr__(self, "of", self.entry)
 
     @property
     def timing(self) -> str | None:
         """The context entry that times the event (None for the end)."""
         template = EVENTS[self.event]
-        return None if template is None else template.format(entry=self.entry)
+        return None if template is None else template.format(entry=self.of)
 
 
 @dataclass(frozen=True)
@@ -97,6 +109,16 @@ class TaskSpec:
         """The context entries that time the waypoints before the last."""
         return tuple(w.timing for w in self.waypoints[:-1])
 
+    def describe(self) -> str:
+        """The spec in one line: ``entry@event`` per waypoint (``moves:of`` where the mover is
+        another entry), the axis and whether it is followed."""
+        points = ", ".join(
+            f"{w.entry}@{w.event}" + (f":{w.of}" if w.of not in (None, w.entry) else "")
+            for w in self.waypoints
+        )
+        axis = "world axes" if self.axis is None else f"axis {self.axis[0]} -> {self.axis[1]}"
+        return f"{points}; {axis}" + (", followed" if self.follow else "")
+
     def stroke_names(self) -> tuple[str, ...]:
         """The model's task name of each stroke: ``task`` alone, else ``task:0``, ``task:1``."""
         if len(self.waypoints) == 1:
@@ -120,10 +142,10 @@ class TaskSpec:
             )
 
 
-#: Our table-top tasks and panda-gym's. Reach: to the goal. Push: to the cube as it starts
-#: to move, then to the goal, placed along the cube-to-goal line, which the push follows as
-#: the cube moves. Pick and place (also over a wall): to the cube where the fingers close,
-#: on to where it is lifted, then to the goal.
+#: The hand-written references. Our table-top tasks and panda-gym's. Reach: to the goal.
+#: Push: to the cube as it starts to move, then to the goal, placed along the cube-to-goal
+#: line, which the push follows as the cube moves. Pick and place (also over a wall): to the
+#: cube where the fingers close, on to where it is lifted, then to the goal.
 SPECS: dict[str, TaskSpec] = {
     "reach": TaskSpec("reach"),
     "push": TaskSpec(
@@ -174,7 +196,7 @@ SPECS.update(
 
 
 def spec_for(task: str) -> TaskSpec:
-    """The spec of a task name.
+    """The hand-written reference spec of a task name.
 
     Raises
     ------

@@ -10,11 +10,13 @@ env name                  adapter             gymnasium id
 ``panda-reach``           PandaGymAdapter     PandaReach-v3
 ``panda-push``            PandaGymAdapter     PandaPush-v3
 ``panda-pick-place``      PandaGymAdapter     PandaPickAndPlace-v3
-``reach-v3``, ... (MT10)  MetaWorldAdapter    (Meta-World classes)
+``assembly-v3``, ... (50)  MetaWorldAdapter    (Meta-World classes)
 ========================  ==================  ====================
 
-:data:`GROUPS` names sets of env names recorded together: ``mt10``, the ten Meta-World
-tasks (``cvae-dmp demos --env mt10``); :func:`expand` turns a name into its env names.
+:data:`GROUPS` names sets of env names recorded together: ``mt10`` and ``mt50``, the ten and
+the fifty Meta-World tasks (``cvae-dmp demos --env mt50``); :data:`DIFFICULTY` splits MT50
+into its ``easy``, ``medium``, ``hard`` and ``very-hard`` groups; :func:`expand` turns a name
+into its env names.
 
 >>> adapter, task = resolve("panda-push")
 >>> env = adapter.make(task)
@@ -22,39 +24,45 @@ tasks (``cvae-dmp demos --env mt10``); :func:`expand` turns a name into its env 
 
 from __future__ import annotations
 
-from cvae_dmp.robot.adapters.base import ENTRIES, Adapter, displacement
-from cvae_dmp.robot.adapters.metaworld import MetaWorldAdapter
+from cvae_dmp.robot.adapters.base import ENTRIES, Adapter, displacement, environments
+from cvae_dmp.robot.adapters.metaworld import (
+    DIFFICULTY,
+    MT10_TASKS,
+    MT50_TASKS,
+    MetaWorldAdapter,
+)
 from cvae_dmp.robot.adapters.panda import PandaGymAdapter
 from cvae_dmp.robot.adapters.table import TableAdapter
 
 __all__ = [
     "ADAPTERS",
+    "DIFFICULTY",
     "ENTRIES",
     "ENV_NAMES",
     "GROUPS",
     "MT10_TASKS",
+    "MT50_TASKS",
     "Adapter",
     "MetaWorldAdapter",
     "PandaGymAdapter",
     "TableAdapter",
     "displacement",
+    "environments",
     "expand",
     "resolve",
 ]
 
 _TABLE, _PANDA, _METAWORLD = TableAdapter(), PandaGymAdapter(), MetaWorldAdapter()
-#: The ten Meta-World MT10 tasks (their env names are the task names).
-MT10_TASKS: tuple[str, ...] = _METAWORLD.tasks()
 
 #: env name -> (adapter, task).
 ADAPTERS: dict[str, tuple[Adapter, str]] = {
     **{task: (_TABLE, task) for task in _TABLE.tasks()},
     **{f"panda-{task.replace('_', '-')}": (_PANDA, task) for task in _PANDA.tasks()},
-    **{task: (_METAWORLD, task) for task in MT10_TASKS},
+    **{task: (_METAWORLD, task) for task in MT50_TASKS},
 }
 
 #: group name -> the env names it stands for.
-GROUPS: dict[str, tuple[str, ...]] = {"mt10": MT10_TASKS}
+GROUPS: dict[str, tuple[str, ...]] = {"mt10": MT10_TASKS, "mt50": MT50_TASKS}
 
 #: The valid env names, in table order.
 ENV_NAMES: tuple[str, ...] = tuple(ADAPTERS)

@@ -10,6 +10,8 @@ executor work with every family through it.
 from __future__ import annotations
 
 import abc
+import contextlib
+from collections.abc import Callable, Iterator
 from typing import TYPE_CHECKING
 
 import gymnasium
@@ -20,7 +22,7 @@ from cvae_dmp.robot.workspace import Workspace
 if TYPE_CHECKING:
     from cvae_dmp.robot.teacher import Policy
 
-__all__ = ["ENTRIES", "Adapter", "displacement"]
+__all__ = ["ENTRIES", "Adapter", "displacement", "environments"]
 
 #: The entries of :meth:`Adapter.read`, with their sizes.
 ENTRIES: dict[str, int] = {"ee": 3, "gripper": 1, "object": 3, "goal": 3}
@@ -36,10 +38,26 @@ class Adapter(abc.ABC):
     workspace : Workspace or None
         Where the family's arm reaches (the executor keeps its targets within it); None
         where any target in the scene is reachable.
+    anchors : tuple of str
+        The position entries of :meth:`read` that a waypoint may be anchored to, in the
+        order that breaks a tie (:mod:`cvae_dmp.robot.outline`).
+    movers : tuple of str
+        The entries of objects whose motion onset is an event of a demonstration.
+    max_episodes : int or None
+        The most episodes a run can have (Meta-World's 50 variations per task and seed);
+        None: no limit.
+    reuses_environments : bool
+        Whether an episode depends on its seed alone in an environment that ran others
+        before (then one environment serves a task's episodes); else each episode gets a
+        fresh one.
     """
 
     family: str
     workspace: Workspace | None = None
+    anchors: tuple[str, ...] = ("goal", "object")
+    movers: tuple[str, ...] = ("object",)
+    max_episodes: int | None = None
+    reuses_environments: bool = False
 
     @abc.abstractmethod
     def tasks(self) -> tuple[str, ...]:
@@ -61,6 +79,21 @@ class Adapter(abc.ABC):
         gymnasium.Env
             With its time limit (:meth:`max_steps`).
         """
+
+    def reset(
+        self, env: gymnasium.Env, task: str, seed: int, index: int
+    ) -> tuple[dict[str, np.ndarray], dict]:
+        """Reset ``env`` to episode ``index`` of a run with seed ``seed``.
+
+        By default ``env.reset(seed=seed + index)``: episode ``i`` of a run with seed ``S``
+        is the run of seed ``S + i`` alone.
+
+        Returns
+        -------
+        obs, info
+            The environment's first observation and info.
+        """
+        return env.reset(seed=seed + index)
 
     def gym_id(self, task: str) -> str:
         """The environment's registered id (the task name where there is none)."""
@@ -168,3 +201,34 @@ def displacement(target: np.ndarray, ee: np.ndarray, scale: float) -> np.ndarray
     move = (np.asarray(target, dtype=np.float64) - np.asarray(ee, dtype=np.float64)) / scale
     norm = float(np.linalg.norm(move))
     return move / norm if norm > 1.0 else move
+
+
+@contextlib.contextmanager
+def environments(
+    adapter: Adapter, task: str, render: bool = False
+) -> Iterator[Callable[[], gymnasium.Env]]:
+    """The environments of a sequence of episodes of ``task``: call the yielded function
+    once per episode.
+
+    It returns a fresh environment each call (closing the one before), or, where the adapter
+    :attr:`~Adapter.reuses_environments`, the same one; every environment made is closed
+    on exit.
+
+    >>> with environments(adapter, task) as environment:
+    ...     obs, info = adapter.reset(environment(), task, seed, 0)
+    """
+    made: list[gymnasium.Env] = []
+
+    def environment() -> gymnasium.Env:
+        if made and adapter.reuses_environments:
+            return made[-1]
+        if made:
+            made.pop().close()
+        made.append(adapter.make(task, render=render))
+        return made[-1]
+
+    try:
+        yield environment
+    finally:
+        for env in made:
+            env.close()

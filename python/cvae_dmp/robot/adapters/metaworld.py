@@ -1,24 +1,26 @@
-"""Meta-World's MT10 environments (``metaworld`` 3.x, MuJoCo), behind :class:`~.base.Adapter`.
+"""Meta-World's fifty tasks (``metaworld`` 3.x, MuJoCo), behind :class:`~.base.Adapter`, on
+the benchmark's own protocol.
 
-The ten MT10 tasks (``reach-v3``, ``push-v3``, ...) are built from the classes and arguments
-of ``metaworld.MT10``'s train set (``metaworld.env_dict.MT10_V3``, ``MT10_V3_ARGS_KWARGS``),
-with MT10's task data (``set_task``: the goal is observed), without building the benchmark
-itself (it draws 500 variations, seconds, that no episode here uses). A task variation
-(object and goal placement, Meta-World's ``rand_vec``) is then **sampled from the episode
-seed**: ``reset(seed=s)`` seeds the environment's generator with ``s`` and lets it draw the
-variation as ``metaworld.MT10`` draws its own (uniform over ``_random_reset_space``, redrawn
-where the task rejects a placement), then keeps it for resets without a seed.
-Distinct seeds give distinct variations, so the evaluated seeds (below
-:data:`~cvae_dmp.robot.runner.DEMO_SEED`) never replay a demonstration's (from it on). A
-reset without a seed keeps the variation set last (seed 0's in a new environment).
-An episode ends (``terminated``) at its first success, as Meta-World's evaluation counts it,
-or after ``max_path_length`` (500) steps.
+Variations are the benchmark's: episode ``i`` of a run with seed ``S`` of a task is set to the
+``i``-th train task of ``metaworld.MT1(task, seed=S)`` (the benchmark's per-task form: its
+50 variations of the task, drawn as the benchmark draws them; built once per task and seed
+in a process, about a second), through the public ``env.set_task`` and ``env.reset``. So a
+run has at most 50 episodes per task, and the demonstrations (seed
+:data:`~cvae_dmp.robot.runner.DEMO_SEED`) come from other variations than any evaluated
+seed's. An episode succeeds where ``info["success"]`` is true at any of its at most 500
+steps (Meta-World's ``max_path_length``), as published numbers count it; it ends there.
+
+The reset observation of some tasks is stale (MuJoCo has not yet moved the sites of the
+bodies the reset placed: window-open's and window-close's handle reads 0.2 m from where it
+is), so :meth:`MetaWorldAdapter.reset` holds the hand still for one tick (zero
+displacement, the fingers open) and returns that tick's observation. The tick is one of the
+episode's 500.
 
 Observation (39,): hand xyz (0:3), gripper opening (3, normalised), the first object's
-position (4:7) and quaternion (7:11), the second object's (11:18), the previous frame of
-those (18:36) and the goal (36:39). Action (4,): hand displacement (the mocap moves 1 cm per
-unit, each component clipped to [-1, 1]) and gripper effort (+1 closes the fingers, -1
-opens them).
+position (4:7) and quaternion (7:11), the second object's (11:18: hammer's nail, the
+sticks' thermos; zeros where a task has none), the previous frame of those (18:36) and the
+goal (36:39). Action (4,): hand displacement (the mocap moves 1 cm per unit, each component
+clipped to [-1, 1]) and gripper effort (+1 closes the fingers, -1 opens them).
 
 Importing this module does not import ``metaworld``: the first environment or expert does,
 and raises a one-line error naming the extra when it is missing.
@@ -26,19 +28,18 @@ and raises a one-line error naming the extra when it is missing.
 
 from __future__ import annotations
 
+import functools
 import os
-import pickle
 import warnings
 from typing import Any, ClassVar
 
 import gymnasium
 import numpy as np
-from gymnasium.utils import seeding
 
 from cvae_dmp.robot.adapters.base import Adapter
 from cvae_dmp.robot.teacher import Policy
 
-__all__ = ["EXTRA", "GAIN", "POLICIES", "MetaWorldAdapter"]
+__all__ = ["DIFFICULTY", "EXTRA", "GAIN", "MT10_TASKS", "MT50_TASKS", "MetaWorldAdapter"]
 
 #: What to install for this family.
 EXTRA = "pip install 'cvae_dmp[metaworld]'"
@@ -49,19 +50,48 @@ EXTRA = "pip install 'cvae_dmp[metaworld]'"
 #: puck (push-v3 and pick-place-v3 4/10 each on tuning seeds 50000-50009, 10/10 at 50).
 #: The experts' own actions do not depend on it (:meth:`MetaWorldAdapter.expert`).
 GAIN = 50.0
-#: MT10 task -> its expert in ``metaworld.policies``.
-POLICIES: dict[str, str] = {
-    "reach-v3": "SawyerReachV3Policy",
-    "push-v3": "SawyerPushV3Policy",
-    "pick-place-v3": "SawyerPickPlaceV3Policy",
-    "door-open-v3": "SawyerDoorOpenV3Policy",
-    "drawer-open-v3": "SawyerDrawerOpenV3Policy",
-    "drawer-close-v3": "SawyerDrawerCloseV3Policy",
-    "button-press-topdown-v3": "SawyerButtonPressTopdownV3Policy",
-    "peg-insert-side-v3": "SawyerPegInsertionSideV3Policy",
-    "window-open-v3": "SawyerWindowOpenV3Policy",
-    "window-close-v3": "SawyerWindowCloseV3Policy",
+
+
+def _v3(names: str) -> tuple[str, ...]:
+    """The Meta-World task names of space-separated base names (``"push"`` -> ``push-v3``)."""
+    return tuple(f"{name}-v3" for name in names.split())
+
+
+#: The fifty tasks, in ``metaworld.env_dict.MT50_V3``'s order.
+MT50_TASKS: tuple[str, ...] = _v3(
+    "assembly basketball bin-picking box-close button-press-topdown "
+    "button-press-topdown-wall button-press button-press-wall coffee-button coffee-pull "
+    "coffee-push dial-turn disassemble door-close door-lock door-open door-unlock "
+    "hand-insert drawer-close drawer-open faucet-open faucet-close hammer "
+    "handle-press-side handle-press handle-pull-side handle-pull lever-pull "
+    "pick-place-wall pick-out-of-hole pick-place plate-slide plate-slide-side "
+    "plate-slide-back plate-slide-back-side peg-insert-side peg-unplug-side soccer "
+    "stick-push stick-pull push push-wall push-back reach reach-wall shelf-place "
+    "sweep-into sweep window-open window-close"
+)
+#: The ten tasks of MT10, in ``metaworld.env_dict.MT10_V3``'s order.
+MT10_TASKS: tuple[str, ...] = _v3(
+    "reach push pick-place door-open drawer-open drawer-close button-press-topdown "
+    "peg-insert-side window-open window-close"
+)
+#: MT50's tasks by difficulty, as DP3 and Masked World Models group them.
+DIFFICULTY: dict[str, tuple[str, ...]] = {
+    "easy": _v3(
+        "button-press button-press-topdown button-press-topdown-wall button-press-wall "
+        "coffee-button dial-turn door-close door-lock door-open door-unlock drawer-close "
+        "drawer-open faucet-close faucet-open handle-press handle-press-side handle-pull "
+        "handle-pull-side lever-pull plate-slide plate-slide-back plate-slide-back-side "
+        "plate-slide-side reach reach-wall window-close window-open peg-unplug-side"
+    ),
+    "medium": _v3(
+        "basketball bin-picking box-close coffee-pull coffee-push hammer peg-insert-side "
+        "push-wall soccer sweep sweep-into"
+    ),
+    "hard": _v3("assembly hand-insert pick-out-of-hole pick-place push push-back"),
+    "very-hard": _v3("shelf-place disassemble stick-pull stick-push pick-place-wall"),
 }
+#: The number of variations ``metaworld.MT1`` draws per task: the episodes a run can have.
+VARIATIONS = 50
 
 
 def _import(module: str = "metaworld") -> Any:
@@ -78,33 +108,14 @@ def _import(module: str = "metaworld") -> Any:
         raise
 
 
-class _SeededVariation(gymnasium.Wrapper):
-    """Sets a task variation sampled from the seed on ``reset(seed=...)``; ends an episode at
-    its first success."""
+@functools.lru_cache(maxsize=64)
+def _benchmark(task: str, seed: int) -> Any:
+    """``metaworld.MT1(task, seed=seed)``, built once per process."""
+    return _import().MT1(task, seed=seed)
 
-    def __init__(self, env: gymnasium.Env) -> None:
-        super().__init__(env)
-        self._sampled = False
 
-    def reset(
-        self, *, seed: int | None = None, options: dict[str, Any] | None = None
-    ) -> tuple[np.ndarray, dict[str, Any]]:
-        """Reset; with ``seed`` (or at the first reset, seed 0), to a variation that the
-        environment samples from it."""
-        base = self.env.unwrapped
-        if seed is not None or not self._sampled:
-            base._freeze_rand_vec, base.seeded_rand_vec = False, True
-            base.np_random, _ = seeding.np_random(0 if seed is None else seed)
-        try:
-            obs, info = self.env.reset(options=options)
-        finally:
-            base._freeze_rand_vec, self._sampled = True, True  # the variation stays set
-        # Meta-World reads the reset observation before MuJoCo updates the sites of the
-        # moved bodies (a drawer's or window's handle reads where it was): read it afresh.
-        _import("mujoco").mj_forward(base.model, base.data)
-        frame = base._get_curr_obs_combined_no_goal()
-        base._prev_obs = frame.copy()
-        return np.hstack([frame, frame, obs[36:]]).astype(np.float64), info
+class _EndOnSuccess(gymnasium.Wrapper):
+    """Ends an episode (``terminated``) at its first success."""
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         """Step; ``terminated`` once ``info["success"]``."""
@@ -113,18 +124,25 @@ class _SeededVariation(gymnasium.Wrapper):
 
 
 class MetaWorldAdapter(Adapter):
-    """The MT10 tasks of Meta-World: a Sawyer arm, hand-position control.
+    """The fifty tasks of Meta-World: a Sawyer arm, hand-position control.
 
-    :meth:`read` also returns ``"raw"``, the whole observation (39,), for the expert
-    (:meth:`expert`). ``"object"`` is the first object of the observation (reach-v3's puck
-    too, which its goal does not depend on).
+    :meth:`read` also returns ``"object2"``, the second object (zeros where there is none),
+    and ``"raw"``, the whole observation (39,), for the expert (:meth:`expert`).
+    ``"object"`` is the first object of the observation (reach-v3's puck too, which its goal
+    does not depend on). An episode depends on its variation alone, so one environment
+    serves every episode of a task (:attr:`~.base.Adapter.reuses_environments`; measured:
+    the same expert episode, bitwise, in a fresh environment and after other episodes).
     """
 
     family = "metaworld"
-    TASKS: ClassVar[tuple[str, ...]] = tuple(POLICIES)
+    anchors = ("goal", "object", "object2")
+    movers = ("object", "object2")
+    max_episodes = VARIATIONS
+    reuses_environments = True
+    TASKS: ClassVar[tuple[str, ...]] = MT50_TASKS
 
     def tasks(self) -> tuple[str, ...]:
-        """The ten MT10 task names."""
+        """The fifty MT50 task names."""
         return self.TASKS
 
     def _check(self, task: str) -> None:
@@ -132,37 +150,52 @@ class MetaWorldAdapter(Adapter):
             raise ValueError(f"task: {self.family} has {list(self.TASKS)}, not {task!r}")
 
     def make(self, task: str, render: bool = False) -> gymnasium.Env:
-        """A new environment of ``task`` (see the module docstring for its variations).
+        """A new environment of ``task``, its variation set by :meth:`reset`.
 
         Parameters
         ----------
         task : str
-            An MT10 name.
+            An MT50 name.
         render : bool
-            ``rgb_array`` images (MuJoCo's EGL backend unless ``MUJOCO_GL`` says otherwise).
+            ``rgb_array`` images of 240 x 240 (MuJoCo's EGL backend unless ``MUJOCO_GL`` says
+            otherwise), from the front of the table.
 
         Raises
         ------
         ValueError
-            For a task not in MT10.
+            For a task not in MT50.
         ModuleNotFoundError
             If Meta-World is not installed (naming the extra).
         """
         self._check(task)
         if render:
             os.environ.setdefault("MUJOCO_GL", "egl")
-        env_dict = _import("metaworld.env_dict")
-        cls = env_dict.MT10_V3[task]
-        kwargs = env_dict.MT10_V3_ARGS_KWARGS[task]["kwargs"]
-        env = cls(render_mode="rgb_array" if render else None)
-        data = {  # as metaworld.MT10 encodes its tasks; the rand_vec is replaced at reset
-            **{key: value for key, value in kwargs.items() if key != "task_id"},
-            "rand_vec": env._random_reset_space.low.copy(),
-            "env_cls": cls,
-            "partially_observable": False,
-        }
-        env.set_task(_import("metaworld.types").Task(env_name=task, data=pickle.dumps(data)))
-        return _SeededVariation(env)
+        cls = _import("metaworld.env_dict").ALL_V3_ENVIRONMENTS[task]
+        if render:
+            return _EndOnSuccess(cls(render_mode="rgb_array", width=240, height=240))
+        return _EndOnSuccess(cls())
+
+    def reset(
+        self, env: gymnasium.Env, task: str, seed: int, index: int
+    ) -> tuple[np.ndarray, dict[str, Any]]:
+        """Set variation ``index`` of ``metaworld.MT1(task, seed=seed)``, reset, and hold the
+        hand for one tick (see the module docstring); that tick's observation and info.
+
+        Raises
+        ------
+        ValueError
+            For an ``index`` outside the benchmark's 50 variations.
+        """
+        self._check(task)
+        if not 0 <= index < VARIATIONS:
+            raise ValueError(
+                f"episode {index}: Meta-World has {VARIATIONS} variations per task and seed "
+                f"(episodes 0..{VARIATIONS - 1})"
+            )
+        env.unwrapped.set_task(_benchmark(task, int(seed)).train_tasks[index])
+        env.reset()
+        obs, _, _, _, info = env.step(np.array([0.0, 0.0, 0.0, -1.0], dtype=np.float32))
+        return obs, info
 
     def max_steps(self, task: str) -> int:
         """500, Meta-World's ``max_path_length``."""
@@ -175,8 +208,8 @@ class MetaWorldAdapter(Adapter):
         Returns
         -------
         dict of str to ndarray (float64)
-            ``ee`` (3,), ``gripper`` (1,) in [0, 1], ``object`` (3,), ``goal`` (3,) and
-            ``raw`` (39,), the observation itself.
+            ``ee`` (3,), ``gripper`` (1,) in [0, 1], ``object`` (3,), ``object2`` (3,),
+            ``goal`` (3,) and ``raw`` (39,), the observation itself.
         """
         raw = np.asarray(obs, dtype=np.float64).copy()
         if raw.shape != (39,):
@@ -185,6 +218,7 @@ class MetaWorldAdapter(Adapter):
             "ee": raw[0:3].copy(),
             "gripper": np.clip(raw[3:4], 0.0, 1.0),
             "object": raw[4:7].copy(),
+            "object2": raw[11:14].copy(),
             "goal": raw[36:39].copy(),
             "raw": raw,
         }
@@ -217,7 +251,7 @@ class MetaWorldAdapter(Adapter):
         return before["ee"] + self.action(before, target, 0.0)[:3].astype(np.float64) / GAIN
 
     def success(self, info: dict) -> bool:
-        """``info["success"]`` (absent, as after a reset: False)."""
+        """``info["success"]`` (absent: False)."""
         return bool(info.get("success", False))
 
     def goal_distance(self, obs: np.ndarray, info: dict) -> float:
@@ -226,7 +260,8 @@ class MetaWorldAdapter(Adapter):
         return float(info.get("obj_to_target", np.nan))
 
     def expert(self, task: str) -> Policy:
-        """The Meta-World expert of ``task`` as a :data:`~cvae_dmp.robot.teacher.Policy`.
+        """The Meta-World expert of ``task`` (``metaworld.policies.ENV_POLICY_MAP``) as a
+        :data:`~cvae_dmp.robot.teacher.Policy`.
 
         It reads ``entries["raw"]``; its action ``a`` becomes the target
         ``ee + clip(a[:3], -1, 1) / GAIN``, which :meth:`action` turns back into the hand
@@ -239,7 +274,7 @@ class MetaWorldAdapter(Adapter):
         0.6 the expert 23/25, the model 20/20.)
         """
         self._check(task)
-        expert = getattr(_import("metaworld.policies"), POLICIES[task])()
+        expert = _import("metaworld.policies").ENV_POLICY_MAP[task]()
 
         def policy(entries: dict[str, np.ndarray]) -> tuple[np.ndarray, float]:
             with warnings.catch_warnings():  # move(): "Constant(s) may be too high", by design
