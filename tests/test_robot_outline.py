@@ -120,7 +120,7 @@ def test_events_kept_where_most_demos_have_them_and_apart():
 def test_outlines_refuse_demos_they_cannot_read():
     demos = _synthetic()
     with pytest.raises(ValueError, match="context entries"):
-        infer_specs(_with(demos, object=None, object_moves=None))
+        infer_specs(_with(demos, object=None, goal=None))
     with pytest.raises(ValueError, match=r"context entries \['steps'\]"):
         infer_specs(_with(demos, steps=None))
     strokes = split_strokes(demos, infer_specs(demos))

@@ -6,9 +6,12 @@ A waypoint is where the demonstrations agree:
 - **Events** (:func:`find_events`): the first change of the gripper command and the onset of
   each object's motion (the demonstrations' ``grip_changes`` and ``<object>_moves``). An
   event is kept where it happens in more than half of a task's demonstrations, ordered by
-  its median time; one that comes less than :data:`MIN_TICKS` (median) after the start, the
-  event before it or before the end is dropped. Each kept event ends a stroke; the last
-  stroke ends at the end of the demonstration.
+  its median time; one that comes less than :data:`MIN_TICKS` (median) before the end is
+  dropped, and of two that come less than :data:`MIN_TICKS` apart (or after the start) the
+  one whose tick the demonstrations agree on more (its median absolute deviation) is kept:
+  a lid the hand bumps on its way down starts to move at any tick, the grip closes on it
+  at nearly the same one. Each kept event ends a stroke; the last stroke ends at the end of
+  the demonstration.
 - **Anchors**: for each waypoint, the position entry (the adapter's
   :attr:`~cvae_dmp.robot.adapters.Adapter.anchors` at reset) whose offset to the hand at
   the waypoint, in the spec's frame, varies least over the demonstrations (the sum of the
@@ -99,21 +102,33 @@ def find_events(demos: Dataset, task: str) -> tuple[Event, ...]:
         ("moves", name.removesuffix("_moves")) for name in demos.context if name.endswith("_moves")
     ]
     steps = demos.context["steps"][rows, 0]
-    timed = []
-    for event in candidates:
-        times = demos.context[_timing(event)][rows, 0]
-        if (times < 1.0).mean() > 0.5:
-            timed.append((float(np.median(times)), event))
-    timed.sort(key=lambda item: item[0])  # stable: the grip first on a tie
+    ticks = {event: steps * demos.context[_timing(event)][rows, 0] for event in candidates}
+    timed = sorted(
+        (event for event in candidates if (ticks[event] < steps).mean() > 0.5),
+        key=lambda event: np.median(ticks[event] / steps),  # stable: the grip first on a tie
+    )
     kept: list[Event] = []
-    before = np.zeros_like(steps)
-    for _, event in timed:
-        times = demos.context[_timing(event)][rows, 0]
-        gap = np.median(steps * (times - before))
-        if gap >= MIN_TICKS and np.median(steps * (1.0 - times)) >= MIN_TICKS:
+    for event in timed:
+        if np.median(steps - ticks[event]) < MIN_TICKS:
+            continue
+        apart = _apart(ticks, kept, event)
+        if kept and not apart and _drift(ticks[event]) < _drift(ticks[kept[-1]]):
+            kept.pop()  # the two conflict: the event whose time the demos agree on more wins
+            apart = _apart(ticks, kept, event)
+        if apart:
             kept.append(event)
-            before = times
     return tuple(kept)
+
+
+def _apart(ticks: dict[Event, np.ndarray], kept: list[Event], event: Event) -> bool:
+    """Whether ``event`` comes :data:`MIN_TICKS` (median) after the start or the last kept."""
+    before = ticks[kept[-1]] if kept else np.zeros_like(ticks[event])
+    return bool(np.median(ticks[event] - before) >= MIN_TICKS)
+
+
+def _drift(ticks: np.ndarray) -> float:
+    """How much the demos disagree on an event's tick: its median absolute deviation."""
+    return float(np.median(np.abs(ticks - np.median(ticks))))
 
 
 def _outline(task: str, events: Sequence[Event]) -> TaskSpec:
