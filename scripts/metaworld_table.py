@@ -55,7 +55,11 @@ def main() -> None:
         "--table-only", action="store_true", help="only rewrite <env>.md from the JSON there"
     )
     parser.add_argument("--out", default="results/metaworld")
-    parser.add_argument("--figures", default="docs/figures/metaworld")
+    parser.add_argument(
+        "--figures",
+        help="write <task>/paths.png and <task>/model.gif of the main run there (MuJoCo renders "
+        "on the CPU here: about 0.15 s a frame)",
+    )
     args = parser.parse_args()
     if args.written and any(task not in SPECS for task in GROUPS[args.env]):
         parser.error(f"--written: no hand-written specs for every task of {args.env} (mt10 has)")

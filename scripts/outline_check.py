@@ -6,9 +6,10 @@ hand-written references (:data:`cvae_dmp.robot.tasks.SPECS`). Where a task's inf
 differs, it trains a model on the strokes of each (model seed 0) and runs the learned model
 of both on the same ``--episodes`` held-out seeds (at most 50 on Meta-World). Where the
 specs are equal the strokes, the model and so every episode are the same, and nothing is
-run. Prints one JSON line per task and writes ``<out>/outlines.json``.
+run. Prints one JSON line per task and adds its rows to ``<out>/outlines.json``.
 
-    python scripts/outline_check.py --episodes 200
+    python scripts/outline_check.py --families table wall --episodes 200
+    python scripts/outline_check.py --families panda --episodes 100
 """
 
 from __future__ import annotations
@@ -28,7 +29,9 @@ from cvae_dmp.robot.tasks import SPECS
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--episodes", type=int, default=200, help="held-out seeds per task")
-    parser.add_argument("--families", nargs="+", default=["table", "wall", "panda", "mt10"])
+    parser.add_argument(
+        "--families", nargs="+", default=["table", "wall", "panda"], choices=list(FAMILY_ENVS)
+    )
     parser.add_argument("--workers", type=int, help="worker processes (default: the cores)")
     parser.add_argument("--out", default="results/robot")
     args = parser.parse_args()
@@ -54,9 +57,10 @@ def main() -> None:
                 row["episodes"] = episodes
             rows[env] = row
             print(json.dumps({"env": env, **row}))
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "outlines.json").write_text(json.dumps(rows, indent=2) + "\n")
+    path = Path(args.out) / "outlines.json"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    earlier = json.loads(path.read_text()) if path.is_file() else {}
+    path.write_text(json.dumps({**earlier, **rows}, indent=2) + "\n")
 
 
 if __name__ == "__main__":
