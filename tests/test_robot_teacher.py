@@ -189,7 +189,7 @@ def test_teacher_rejects_unknown_task():
         teacher_policy("stack")
 
 
-def test_record_shapes_context_and_npz_round_trip(tmp_path):
+def test_record_shapes_context_and_npz_round_trip(tmp_path, capsys):
     data = record_many(["reach", "pick_place"], 2, seed=5000, n_steps=30)
     assert data.trajectories.shape == (4, 30, 4)
     assert data.task_names == ("reach", "pick_place")
@@ -219,8 +219,12 @@ def test_record_shapes_context_and_npz_round_trip(tmp_path):
     out = tmp_path / "demos.npz"
     assert main(["demos", "--env", "reach", "--env", "pick_place", "--per-task", "2",
                  "--seed", "5000", "--steps", "30", "--out", str(out)]) == 0  # fmt: skip
+    specs = infer_specs(data)
+    printed = capsys.readouterr().out
+    assert "outlines found in them:" in printed
+    assert f"  pick_place: {specs['pick_place'].describe()}" in printed.splitlines()
     loaded = load_dataset(str(out), "npz", None)
-    strokes = split_strokes(data, infer_specs(data))
+    strokes = split_strokes(data, specs)
     np.testing.assert_array_equal(loaded.trajectories, strokes.trajectories)
     assert loaded.task_names == strokes.task_names
     for name, values in strokes.context.items():
