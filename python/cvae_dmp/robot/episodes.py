@@ -14,6 +14,7 @@ later imports triton.
 from __future__ import annotations
 
 import multiprocessing
+import os
 from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
@@ -153,8 +154,8 @@ class Players:
 
     Parameters
     ----------
-    workers : int
-        At least 1.
+    workers : int, optional
+        At least 1; the machine's cores by default.
 
     Raises
     ------
@@ -162,7 +163,8 @@ class Players:
         For ``workers < 1``.
     """
 
-    def __init__(self, workers: int) -> None:
+    def __init__(self, workers: int | None = None) -> None:
+        workers = (os.cpu_count() or 1) if workers is None else workers
         if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
             raise ValueError(f"workers: expected an integer >= 1, got {workers!r}")
         self.workers = workers

@@ -29,9 +29,9 @@ outlines and trains the model on their strokes.
 
 from __future__ import annotations
 
-import os
 import time
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -61,7 +61,6 @@ __all__ = [
     "DEMO_SEED",
     "FAMILY_ENVS",
     "SKILL_TRAINING",
-    "default_workers",
     "family_of",
     "fit_skills",
     "paths_figure",
@@ -117,11 +116,6 @@ def skill_steps(n_tasks: int) -> int:
 
 
 Specs = Mapping[str, TaskSpec]
-
-
-def default_workers() -> int:
-    """The worker processes of a run by default: the machine's cores."""
-    return os.cpu_count() or 1
 
 
 def train_skills(
@@ -288,54 +282,71 @@ def run_methods(
         model = train_skills(
             family_of(env), model_seed=model_seed, progress=progress, context=context, specs=specs
         )
-    with Players(default_workers() if workers is None else workers) as players:
-        return _side_by_side(
-            adapter, task, env, methods, episodes, seed, model, specs, players, render_dir, progress
-        )
+    spec = _spec(model, task, specs) if _needs_model(methods) else None
+    with Players(workers) as players:
+        run = _Task.prepare(adapter, task, env, episodes, seed, model, spec, players)
+        return _side_by_side(run, methods, players, render_dir, progress)
+
+
+@dataclass(frozen=True)
+class _Task:
+    """What every method run on one task shares: its episodes, their scenes at reset and the
+    skill learned from the model's strokes (None for both where only the expert runs)."""
+
+    adapter: Adapter
+    task: str
+    env: str
+    episodes: int
+    seed: int
+    model: CVAEDMP | None
+    skill: Skill | None
+    scenes: list[dict[str, np.ndarray]] | None
+
+    @classmethod
+    def prepare(
+        cls,
+        adapter: Adapter,
+        task: str,
+        env: str,
+        episodes: int,
+        seed: int,
+        model: CVAEDMP | None,
+        spec: TaskSpec | None,
+        players: Players,
+    ) -> _Task:
+        """Read the scenes and learn the skill of ``spec`` (none without a spec).
+
+        Raises
+        ------
+        ValueError
+            For a spec naming entries the environment lacks.
+        """
+        if spec is None or model is None:
+            return cls(adapter, task, env, episodes, seed, model, None, None)
+        scenes = players.scenes(adapter, task, seed, episodes)
+        spec.check_entries(scenes[0], f"the {adapter.family} environment {env!r}")
+        skill = Skill.learn(model.demonstrations, spec)
+        return cls(adapter, task, env, episodes, seed, model, skill, scenes)
 
 
 def _side_by_side(
-    adapter: Adapter,
-    task: str,
-    env: str,
+    run: _Task,
     methods: Sequence[str],
-    episodes: int,
-    seed: int,
-    model: CVAEDMP | None,
-    specs: Specs | None,
     players: Players,
     render_dir: str | Path | None,
     progress: bool,
 ) -> dict[str, dict[str, Any]]:
-    """:func:`run_methods` once its inputs are checked and its model trained."""
+    """:func:`run_methods` once its inputs are checked and its task prepared."""
     results, paths = {}, {}
-    spec = _spec(model, task, specs) if _needs_model(methods) else None
-    scenes = None
-    if _needs_model(methods):
-        scenes = players.scenes(adapter, task, seed, episodes)
-        spec.check_entries(scenes[0], f"the {adapter.family} environment {env!r}")
     for number, method in enumerate(methods):
         frames = render_dir is not None and number == 0
-        results[method], paths[method], shots = _run(
-            adapter,
-            task,
-            env,
-            episodes,
-            seed,
-            model,
-            method,
-            spec,
-            scenes,
-            players,
-            frames,
-            progress,
-        )
+        results[method], paths[method], shots = _run(run, method, players, frames, progress)
         if frames:
             out = Path(render_dir)
             out.mkdir(parents=True, exist_ok=True)
             save_animation(shots, out / f"{method}.gif")
     if render_dir is not None:
-        paths_figure(paths, Path(render_dir) / "paths.png", title=env)
+        paths_figure(paths, Path(render_dir) / "paths.png", title=run.env)
     return results
 
 
@@ -408,31 +419,22 @@ def run_group(
     chosen = tuple(task for task in members if task in chosen)
     adapter, _ = resolve(chosen[0])
     _check_run(adapter, chosen[0], methods, episodes, seed, render_dir)
+    task_specs: dict[str, TaskSpec | None] = dict.fromkeys(chosen)
     if _needs_model(methods):
         if model is None:
             model = train_skills(
                 group, model_seed=model_seed, progress=progress, context=context, specs=specs
             )
-        for task in chosen:
-            _spec(model, task, specs)
+        task_specs = {task: _spec(model, task, specs) for task in chosen}
     begin = time.perf_counter()
     per_task = {}
-    with Players(default_workers() if workers is None else workers) as players:
+    with Players(workers) as players:
         for task in tqdm(chosen, desc=f"robot {group}", disable=not progress):
             render = None if render_dir is None else Path(render_dir) / task
-            per_task[task] = _side_by_side(
-                adapter,
-                task,
-                task,
-                methods,
-                episodes,
-                seed,
-                model,
-                specs,
-                players,
-                render,
-                progress,
+            run = _Task.prepare(
+                adapter, task, task, episodes, seed, model, task_specs[task], players
             )
+            per_task[task] = _side_by_side(run, methods, players, render, progress)
     seconds = time.perf_counter() - begin
     results = {}
     for method in methods:
@@ -498,7 +500,7 @@ def run_episodes(
         The spec of the env's task (the one its model's strokes were cut by); by default
         the outline found in the model's strokes (:func:`~cvae_dmp.robot.outline.spec_of`).
     workers : int, optional
-        Worker processes that play the episodes (:func:`default_workers` by default; 1:
+        Worker processes that play the episodes (the cores by default; 1:
         in this process); the results do not depend on it.
 
     Returns
@@ -574,52 +576,40 @@ def _spec(model: CVAEDMP | None, task: str, specs: Specs | None) -> TaskSpec:
 
 
 def _run(
-    adapter: Adapter,
-    task: str,
-    env: str,
-    episodes: int,
-    seed: int,
-    model: CVAEDMP | None,
-    method: str,
-    spec: TaskSpec | None,
-    scenes: list[dict[str, np.ndarray]] | None,
-    players: Players,
-    frames: bool,
-    progress: bool,
+    run: _Task, method: str, players: Players, frames: bool, progress: bool
 ) -> tuple[dict[str, Any], list[np.ndarray], list[np.ndarray]]:
     """The result of one method, the end-effector paths of its episodes and the frames of
     its first episode (where ``frames``)."""
     begin = time.perf_counter()
-    skill, plans, plan_s = None, [None] * episodes, 0.0
+    plans, plan_s = [None] * run.episodes, 0.0
     if method != "scripted":
-        skill = Skill.learn(model.demonstrations, spec)
         started = time.perf_counter()
-        plans = [plan_strokes(method, skill, [scene], model) for scene in scenes]
+        plans = [plan_strokes(method, run.skill, [scene], run.model) for scene in run.scenes]
         plan_s = time.perf_counter() - started
     jobs = [
         Episode(
-            adapter,
-            task,
-            seed,
+            run.adapter,
+            run.task,
+            run.seed,
             index,
             plans[index],
-            skill,
-            None if scenes is None else scenes[index],
+            run.skill,
+            None if run.scenes is None else run.scenes[index],
             frames and index == 0,
         )
-        for index in range(episodes)
+        for index in range(run.episodes)
     ]
-    outcomes = players.play(jobs, progress, desc=f"robot {env} {method}")
+    outcomes = players.play(jobs, progress, desc=f"robot {run.env} {method}")
     records = [outcome.record for outcome in outcomes]
     result = {
-        "env": env,
-        "gym_id": adapter.gym_id(task),
+        "env": run.env,
+        "gym_id": run.adapter.gym_id(run.task),
         "method": method,
-        "seed": seed,
+        "seed": run.seed,
         "success_rate": float(np.mean([r["success"] for r in records])),
         "mean_steps": float(np.mean([r["steps"] for r in records])),
         "final_error": float(np.mean([r["final_error"] for r in records])),
-        "plan_ms": 1000.0 * plan_s / episodes,
+        "plan_ms": 1000.0 * plan_s / run.episodes,
         "seconds": time.perf_counter() - begin,
         "episodes": records,
     }
