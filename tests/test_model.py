@@ -14,6 +14,7 @@ from cvae_dmp import (
     rollout,
 )
 from cvae_dmp.data import UnknownTaskError
+from cvae_dmp.errors import ArgumentTypeError, ConfigError
 from cvae_dmp.evaluation import spread_ratio
 from cvae_dmp.model import ModelConfig, ModelFileError, Trajectories, augment
 from cvae_dmp.model.io import FORMAT, save_model
@@ -113,8 +114,10 @@ def test_finetune_trainable_layer_gets_gradients(model: CVAEDMP) -> None:
     layers = decoder.layer_copies(1, 2)
     with torch.no_grad():
         plain = model.force_decoder(torch.zeros(1, SMALL.latent_dim), tasks)
-    torch.testing.assert_close(decoder.head(h, layers), plain, rtol=1e-6, atol=1e-6)
-    y = to_trajectory(decoder.head(h, layers), tasks, start, to_trajectory.frame(start, goal))
+    torch.testing.assert_close(decoder.head(h, tasks, layers), plain, rtol=1e-6, atol=1e-6)
+    y = to_trajectory(
+        decoder.head(h, tasks, layers), tasks, start, to_trajectory.frame(start, goal)
+    )
     torch.nn.functional.mse_loss(y[:, 50], torch.tensor([[0.2, 0.5]])).backward()
     weight = layers[0][0]
     assert torch.isfinite(weight.grad).all() and weight.grad.abs().max() > 0
@@ -336,3 +339,69 @@ def test_a_restart_starts_from_perturbed_layers(model: CVAEDMP) -> None:
         assert not torch.equal(w1, w3)
         moved = (w1 - w).detach().std(correction=0) / w.detach().std(correction=0)
         assert 0.8 * _RESTART_NOISE < float(moved) < 1.2 * _RESTART_NOISE
+
+
+# --- force normalisation ---------------------------------------------------------------------
+
+
+@pytest.mark.parametrize("how", ["global", "task"])
+def test_force_statistics_match_a_numpy_reference(how: str) -> None:
+    from cvae_dmp.model.parts import force_statistics
+
+    rng = np.random.default_rng(3)
+    labels = np.array([0, 0, 0, 1, 1, 2, 2, 2, 2])
+    force = rng.standard_normal((9, 6, 3)) * np.array([1.0, 10.0, 0.1])[labels, None, None]
+    mean, spread = force_statistics(torch.from_numpy(force), torch.from_numpy(labels), 3, how)
+    assert mean.shape == spread.shape == (3, 6, 3)
+    if how == "global":
+        want_mean = np.broadcast_to(force.mean(0), (3, 6, 3))
+        want_spread = np.broadcast_to(force.std(0, ddof=1), (3, 6, 3))
+    else:
+        want_mean = np.stack([force[labels == k].mean(0) for k in range(3)])
+        rms = [np.sqrt(((force[labels == k] - want_mean[k]) ** 2).mean((0, 1))) for k in range(3)]
+        want_spread = np.broadcast_to(np.array(rms)[:, None], (3, 6, 3))
+    np.testing.assert_allclose(mean.numpy(), want_mean, rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose(spread.numpy(), want_spread, rtol=1e-5, atol=1e-6)
+
+
+def test_task_normalisation_fits_a_small_task_beside_a_large_one(data: Dataset) -> None:
+    # Without a frame that scales (``"none"``), a digit drawn at 2% of the size has forces 50
+    # times smaller: one normalisation for all tasks leaves it to the decoder's error on the
+    # large one, per-task normalisation fits both alike (measured: 1.5 and 0.38 of its size).
+    small = data.labels == data.task_index("2")
+    y = data.trajectories.copy()
+    y[small] = y[small, :1] + 0.02 * (y[small] - y[small, :1])
+    sizes = Dataset(y, data.labels, data.task_names)
+    dmp = DMPConfig(n_dims=2, scaling="none")
+    errors = {}
+    for how in ("global", "task"):
+        config = ModelConfig(**{**SMALL.to_dict(), "normalise_force": how})
+        model = CVAEDMP(config, dmp).fit(sizes, progress=False)
+        for task, rows in (("2", small), ("1", ~small)):
+            demos = y[rows]
+            mean = model.generate(task, demos[:, 0], demos[:, -1], sample=False).positions
+            relative = np.abs(mean - demos).max((1, 2)) / np.ptp(demos, axis=1).max()
+            errors[how, task] = np.median(relative)
+    assert errors["task", "2"] < 0.5 * errors["global", "2"]
+    assert errors["task", "1"] < 1.5 * errors["global", "1"]
+
+
+def test_version_1_files_share_one_normalisation(model: CVAEDMP, tmp_path) -> None:
+    path = tmp_path / "model.pt"
+    model.save(path)
+    content = torch.load(path, weights_only=True)
+    assert content["version"] == 2 and content["force_mean"].dim() == 3
+    old = tmp_path / "v1.pt"
+    stats = {key: content[key][0] for key in ("force_mean", "force_std")}
+    torch.save({**content, **stats, "version": 1}, old)
+    loaded = CVAEDMP.load(old)
+    np.testing.assert_array_equal(
+        loaded.generate("2", START, GOAL, sample=False).positions,
+        model.generate("2", START, GOAL, sample=False).positions,
+    )
+
+
+@pytest.mark.parametrize(("value", "error"), [("per-task", ConfigError), (None, ArgumentTypeError)])
+def test_normalise_force_is_checked(value: object, error: type) -> None:
+    with pytest.raises(error, match="normalise_force"):
+        ModelConfig(normalise_force=value)

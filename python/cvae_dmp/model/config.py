@@ -9,7 +9,10 @@ from typing import Any
 
 from cvae_dmp.errors import ArgumentTypeError, ConfigError
 
-__all__ = ["MAX_FINETUNE_STEPS", "ModelConfig"]
+__all__ = ["FORCE_NORMALISATIONS", "MAX_FINETUNE_STEPS", "ModelConfig"]
+
+#: The ways :attr:`ModelConfig.normalise_force` standardises the decoder's target.
+FORCE_NORMALISATIONS = ("global", "task")
 
 #: The most Adam steps of one fine-tune.
 MAX_FINETUNE_STEPS = 10**6
@@ -84,6 +87,12 @@ class ModelConfig:
         conditioned on besides the task (beyond the paper, whose condition is the task
         alone): each trajectory's entries, standardised, follow the one-hot task. Generation
         and fine-tune then take the same entries per trajectory. Empty by default.
+    normalise_force : {"global", "task"}
+        How the decoder's target, the canonical force ``(L, d)``, is standardised:
+        ``"global"`` by its mean and spread at each sample over the whole training set;
+        ``"task"`` by each task's own mean force and its spread per dimension, so that the
+        decoder learns each task's deviations from its mean on one common scale (a task
+        whose forces are small beside the others' is then fit as closely as they are).
     epochs, batch_size : int
         Adam epochs over the (augmented) training set, minibatch size.
     max_steps : int
@@ -158,6 +167,7 @@ class ModelConfig:
     encoder_hidden: int = 64
     decoder_hidden: tuple[int, ...] = (64, 128)
     context: tuple[str, ...] = ()
+    normalise_force: str = "global"
     epochs: int = 40
     batch_size: int = 512
     max_steps: int = 400
@@ -219,6 +229,15 @@ class ModelConfig:
         if not reach > 0:  # also NaN; inf turns the reach check off explicitly
             raise ConfigError(f"ModelConfig.max_via_distance must be > 0, got {reach}")
         object.__setattr__(self, "max_via_distance", reach)
+        if not isinstance(self.normalise_force, str):
+            raise ArgumentTypeError(
+                f"ModelConfig.normalise_force must be a str, got {self.normalise_force!r}"
+            )
+        if self.normalise_force not in FORCE_NORMALISATIONS:
+            raise ConfigError(
+                f"ModelConfig.normalise_force must be one of {list(FORCE_NORMALISATIONS)}, "
+                f"got {self.normalise_force!r}"
+            )
         for name in ("task_scale", "end_correction"):
             if not isinstance(getattr(self, name), bool):
                 raise ArgumentTypeError(

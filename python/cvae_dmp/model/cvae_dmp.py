@@ -30,7 +30,12 @@ from cvae_dmp.model.config import MAX_FINETUNE_STEPS, ModelConfig
 from cvae_dmp.model.finetune import ViaPoints, finetune_decoder
 from cvae_dmp.model.frame import to_canonical
 from cvae_dmp.model.network import CVAE
-from cvae_dmp.model.parts import ForceDecoder, ForceToTrajectory, TrajectoryMap
+from cvae_dmp.model.parts import (
+    ForceDecoder,
+    ForceToTrajectory,
+    TrajectoryMap,
+    force_statistics,
+)
 
 __all__ = ["CVAEDMP", "FinetuneResult", "Trajectories"]
 
@@ -225,10 +230,10 @@ class CVAEDMP:
         self.context_widths = {name: dataset.context[name].shape[1] for name in cfg.context}
         demo_context = self._context_of(dataset)
         context = None if demo_context is None else torch.cat((demo_context, demo_context[source]))
-        self.force_mean = force.mean(0).float()
-        spread = force.std(0)
-        self.force_std = torch.clamp(spread, min=1e-6 * float(spread.max()) + 1e-12).float()
-        x = ((force.float() - self.force_mean) / self.force_std).contiguous()
+        self.force_mean, self.force_std = force_statistics(
+            force, labels, len(dataset.task_names), cfg.normalise_force
+        )
+        x = ((force.float() - self.force_mean[labels]) / self.force_std[labels]).contiguous()
         with torch.random.fork_rng():
             torch.manual_seed(cfg.seed)
             self.network = self._new_network()
@@ -725,8 +730,8 @@ class CVAEDMP:
         """What makes the trained state unusable (shapes, NaN, infinities), or None."""
         dmp, n_tasks = self.dmp, len(self.task_names)
         expected = {
-            "force_mean": (dmp.n_steps, dmp.n_dims),
-            "force_std": (dmp.n_steps, dmp.n_dims),
+            "force_mean": (n_tasks, dmp.n_steps, dmp.n_dims),
+            "force_std": (n_tasks, dmp.n_steps, dmp.n_dims),
             "task_scale": (n_tasks, dmp.n_dims),
         }
         for name, shape in expected.items():
@@ -837,7 +842,10 @@ class CVAEDMP:
                 raise inconsistent("state_dict does not match the configuration's network")
             model.network = model._new_network()
             model.network.load_state_dict(state)
-            model.force_mean, model.force_std = content["force_mean"], content["force_std"]
+            model.force_mean, model.force_std = (
+                _per_task(content[key], content["version"], len(names))
+                for key in ("force_mean", "force_std")
+            )
             model.task_scale = content["task_scale"]
             model.demonstrations = _demonstrations_of(content.get("demonstrations"))
             model.latent_scale = content.get(
@@ -882,6 +890,13 @@ class CVAEDMP:
         for name in names:
             setattr(other, name, getattr(self, name))
         return other
+
+
+def _per_task(statistic: object, version: int, n_tasks: int) -> object:
+    """A force statistic of a model file as (K, L, d): version 1 stored one (L, d) for all."""
+    if version == 1 and isinstance(statistic, torch.Tensor) and statistic.dim() == 2:
+        return statistic.expand(n_tasks, -1, -1).contiguous()
+    return statistic
 
 
 def _rows(name: str, value: object, n: int, width: int) -> np.ndarray:

@@ -296,7 +296,7 @@ def finetune_decoder(
         part_via = via.select(rows)
 
         def positions() -> torch.Tensor:
-            out = decoder.head(features[rows], layers)
+            out = decoder.head(features[rows], tasks[rows], layers)
             return to_trajectory(out, tasks[rows], start[rows], part_frame)
 
         def objective(temperature: float) -> Callable[[], torch.Tensor]:

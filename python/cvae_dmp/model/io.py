@@ -11,10 +11,19 @@ import torch
 from cvae_dmp._files import write_atomically
 from cvae_dmp.errors import ModelFileError
 
-__all__ = ["FORMAT", "FORMAT_VERSION", "ModelFileError", "load_model", "save_model"]
+__all__ = [
+    "FORMAT",
+    "FORMAT_VERSION",
+    "READABLE_VERSIONS",
+    "ModelFileError",
+    "load_model",
+    "save_model",
+]
 
 FORMAT = "cvae_dmp.model"
-FORMAT_VERSION = 1
+#: The version written; version 1 files (one force normalisation for all tasks) are read too.
+FORMAT_VERSION = 2
+READABLE_VERSIONS = (1, 2)
 
 
 def save_model(path: str | os.PathLike, content: dict[str, Any]) -> None:
@@ -69,9 +78,9 @@ def load_model(path: str | os.PathLike) -> dict[str, Any]:
         ) from None
     if not isinstance(content, dict) or content.get("format") != FORMAT:
         raise ModelFileError(f"{name}: a torch file, but not a cvae_dmp model")
-    if content.get("version") != FORMAT_VERSION:
+    if content.get("version") not in READABLE_VERSIONS:
         raise ModelFileError(
             f"{name}: model format version {content.get('version')!r}; this cvae_dmp reads "
-            f"version {FORMAT_VERSION}"
+            f"versions {list(READABLE_VERSIONS)}"
         )
     return content

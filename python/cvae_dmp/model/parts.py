@@ -20,10 +20,52 @@ from cvae_dmp.errors import SingularError
 from cvae_dmp.model.frame import frame_matrix, to_canonical
 from cvae_dmp.model.network import CVAE
 
-__all__ = ["ForceDecoder", "ForceToTrajectory", "Frame", "TrajectoryMap", "end_response"]
+__all__ = [
+    "ForceDecoder",
+    "ForceToTrajectory",
+    "Frame",
+    "TrajectoryMap",
+    "end_response",
+    "force_statistics",
+]
 
 #: Canonical goals ``(n, d)`` and frame matrices ``(n, d, d)`` of a batch.
 Frame = tuple[torch.Tensor, torch.Tensor]
+
+
+def force_statistics(
+    force: torch.Tensor, labels: torch.Tensor, n_tasks: int, how: str
+) -> tuple[torch.Tensor, torch.Tensor]:
+    """The standardisation of the decoder's target (``ModelConfig.normalise_force``).
+
+    Parameters
+    ----------
+    force : torch.Tensor, shape (B, L, d), float64
+        Canonical forces of the training samples (at least two).
+    labels : torch.Tensor of int64, shape (B,)
+        Their tasks, each of ``range(n_tasks)`` present.
+    n_tasks : int
+    how : {"global", "task"}
+        ``"global"``: the mean and spread at each sample over all of ``force``; ``"task"``:
+        each task's mean force, and its spread per dimension (over its samples and steps).
+
+    Returns
+    -------
+    mean, spread : torch.Tensor, shape (K, L, d), float32
+        Per task; a spread is at least ``1e-6`` of the largest (a constant dimension does not
+        divide by zero).
+    """
+    if how == "global":
+        mean, spread = (v.expand(n_tasks, -1, -1) for v in (force.mean(0), force.std(0)))
+    else:
+        mean = torch.stack([force[labels == k].mean(0) for k in range(n_tasks)])
+        square = (force - mean[labels]).square().mean(1)
+        counts = torch.bincount(labels, minlength=n_tasks)[:, None]
+        per_dim = torch.zeros(n_tasks, force.shape[2], dtype=force.dtype)
+        per_dim = per_dim.index_add(0, labels, square) / counts
+        spread = per_dim.sqrt()[:, None].expand_as(mean)
+    floor = 1e-6 * float(spread.max()) + 1e-12
+    return mean.float().contiguous(), torch.clamp(spread, min=floor).float().contiguous()
 
 
 class ForceDecoder:
@@ -33,8 +75,8 @@ class ForceDecoder:
     ----------
     network : CVAE
         The trained network (only its decoder and condition are used; not changed).
-    mean, std : torch.Tensor, shape (L, d), float32
-        The normalisation of the decoder's output.
+    mean, std : torch.Tensor, shape (K, L, d), float32
+        The normalisation of the decoder's output, per task.
     """
 
     def __init__(self, network: CVAE, mean: torch.Tensor, std: torch.Tensor) -> None:
@@ -98,7 +140,10 @@ class ForceDecoder:
         ]
 
     def head(
-        self, features: torch.Tensor, layers: list[tuple[torch.Tensor, torch.Tensor]]
+        self,
+        features: torch.Tensor,
+        tasks: torch.Tensor,
+        layers: list[tuple[torch.Tensor, torch.Tensor]],
     ) -> torch.Tensor:
         """Canonical forces from features through per-trajectory layers (differentiable).
 
@@ -106,6 +151,7 @@ class ForceDecoder:
         ----------
         features : torch.Tensor, shape (n, width)
             :meth:`features` of the layers before ``layers``.
+        tasks : torch.Tensor of int64, shape (n,)
         layers : list of (torch.Tensor, torch.Tensor)
             :meth:`layer_copies` (or any weights and biases of those shapes); ReLU between.
 
@@ -117,11 +163,12 @@ class ForceDecoder:
         for i, (weight, bias) in enumerate(layers):
             h = torch.baddbmm(bias[:, :, None], weight, h[:, :, None])[:, :, 0]
             h = torch.relu(h) if i < len(layers) - 1 else h
-        return self.denormalise(h.reshape(-1, *self.network.decoder.shape))
+        return self.denormalise(h.reshape(-1, *self.network.decoder.shape), tasks)
 
-    def denormalise(self, out: torch.Tensor) -> torch.Tensor:
-        """Canonical force ``(n, L, d)`` float64 from the decoder's normalised output."""
-        return (out * self.std + self.mean).double()
+    def denormalise(self, out: torch.Tensor, tasks: torch.Tensor) -> torch.Tensor:
+        """Canonical force ``(n, L, d)`` float64 from the decoder's normalised output of
+        tasks ``(n,)``."""
+        return (out * self.std[tasks] + self.mean[tasks]).double()
 
     def __call__(
         self, z: torch.Tensor, tasks: torch.Tensor, context: torch.Tensor | None = None
@@ -140,7 +187,7 @@ class ForceDecoder:
         torch.Tensor, shape (n, L, d), float64
         """
         condition = self.network.condition(tasks, context)
-        return self.denormalise(self.network.decoder(z.float(), condition))
+        return self.denormalise(self.network.decoder(z.float(), condition), tasks)
 
 
 class TrajectoryMap(abc.ABC):

@@ -106,7 +106,7 @@ FAMILY_ENVS = {
 #: training also stops after ModelConfig's 40 epochs over the strokes and their 25
 #: augmentations each, which comes first for small sets: ours and panda-gym's 60 strokes run
 #: the 1000 steps, the wall's 30 run 520, MT10's 220 run 3600 of their 4000.
-SKILL_TRAINING = {"batch_size": 64, "steps_per_6_tasks": 1000}
+SKILL_TRAINING = {"batch_size": 64, "steps_per_6_tasks": 1000, "normalise_force": "task"}
 
 
 def skill_steps(n_tasks: int) -> int:
@@ -227,6 +227,7 @@ def fit_skills(
         batch_size=SKILL_TRAINING["batch_size"],
         max_steps=steps,
         context=tuple(context),
+        normalise_force=SKILL_TRAINING["normalise_force"],
     )
     return CVAEDMP(config, dmp=dmp).fit(strokes, progress=progress)
 
