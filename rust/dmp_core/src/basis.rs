@@ -3,7 +3,7 @@
 use nalgebra::DMatrix;
 
 use crate::config::DmpConfig;
-use crate::error::{DmpError, Result};
+use crate::error::{shown, DmpError, Result};
 use crate::phase::phase;
 use crate::{real, Real};
 
@@ -74,7 +74,7 @@ impl<T: Real> ForcingBasis<T> {
                     "gives a basis that is not finite: alpha_x * run_time / tau = {} spreads \
                      {} centres over phases down to exp(-{0}), which underflow or coincide; \
                      lower alpha_x or n_basis",
-                    config.alpha_x * config.run_time / config.tau,
+                    shown(config.alpha_x * config.run_time / config.tau),
                     config.n_basis
                 ),
             });

@@ -3,7 +3,7 @@
 use std::fmt;
 use std::str::FromStr;
 
-use crate::error::{DmpError, Result};
+use crate::error::{shown, DmpError, Result};
 
 /// How the forcing term is mapped from its canonical frame to a start `y0` and a goal `g`.
 ///
@@ -116,7 +116,7 @@ fn positive(field: &'static str, value: f64) -> Result<()> {
     } else {
         Err(DmpError::Config {
             field,
-            message: format!("must be a positive finite number, got {value}"),
+            message: format!("must be a positive finite number, got {}", shown(value)),
         })
     }
 }
@@ -242,10 +242,15 @@ impl DmpConfig {
         Err(DmpError::Config {
             field: "n_steps",
             message: format!(
-                "gives an unstable system: dt * alpha_z / tau = {h:.4} must be below {bound:.4} \
+                "gives an unstable system: dt * alpha_z / tau = {} must be below {bound:.4} \
                  for the semi-implicit Euler step (n_steps = {}, alpha_z = {}, beta_z = {}, \
                  tau = {}, run_time = {}); {remedy}",
-                self.n_steps, self.alpha_z, self.beta_z, self.tau, self.run_time
+                shown(h),
+                self.n_steps,
+                shown(self.alpha_z),
+                shown(self.beta_z),
+                shown(self.tau),
+                shown(self.run_time)
             ),
         })
     }

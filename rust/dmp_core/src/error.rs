@@ -31,6 +31,29 @@ pub enum DmpError {
     NonFiniteResult { name: &'static str },
 }
 
+/// `value` like C's `%.3g`: three significant digits, trailing zeros dropped, in
+/// exponent form below `1e-4` and from `1e3` on (so a message never holds 300 digits).
+pub fn shown(value: f64) -> String {
+    if value == 0.0 || !value.is_finite() {
+        return format!("{value}");
+    }
+    let exponent = value.abs().log10().floor() as i32;
+    if (-4..3).contains(&exponent) {
+        let decimals = usize::try_from(2 - exponent).unwrap_or(0);
+        let text = format!("{value:.decimals$}");
+        if text.contains('.') {
+            text.trim_end_matches('0').trim_end_matches('.').to_string()
+        } else {
+            text
+        }
+    } else {
+        let text = format!("{value:.2e}");
+        let (mantissa, power) = text.split_once('e').unwrap_or((&text, "0"));
+        let mantissa = mantissa.trim_end_matches('0').trim_end_matches('.');
+        format!("{mantissa}e{power}")
+    }
+}
+
 /// Result type of the crate.
 pub type Result<T> = std::result::Result<T, DmpError>;
 

@@ -8,7 +8,7 @@ use nalgebra::{DMatrix, DMatrixView, DMatrixViewMut};
 
 use crate::basis::ForcingBasis;
 use crate::config::DmpConfig;
-use crate::error::{check_array, check_result, DmpError, Result, ResultCheck};
+use crate::error::{check_array, check_result, shown, DmpError, Result, ResultCheck};
 use crate::frame::{self, Frame};
 use crate::parallel::for_each_trajectory;
 use crate::rollout::{batch_size, inverse_dynamics};
@@ -35,7 +35,7 @@ impl<T: Real> Endpoints<'_, T> {
         let mut v = vec![T::zero(); self.y0.len() / batch.max(1)];
         for b in 0..batch {
             self.displacement(b, &mut v);
-            frame::check_displacement(&v, b)?;
+            frame::check_displacement(&v)?;
             frame.check_defined(&v, b)?;
         }
         Ok(())
@@ -230,7 +230,10 @@ pub fn fit_weights<T: Real>(
     if !(regularization.is_finite() && regularization >= 0.0) {
         return Err(DmpError::Config {
             field: "regularization",
-            message: format!("must be a finite number >= 0, got {regularization}"),
+            message: format!(
+                "must be a finite number >= 0, got {}",
+                shown(regularization)
+            ),
         });
     }
     let force = inverse_dynamics(config, y, None, None)?;
@@ -249,7 +252,7 @@ pub fn fit_weights<T: Real>(
     let mut v = vec![T::zero(); d];
     for b in 0..batch {
         endpoints.displacement(b, &mut v);
-        frame::check_displacement(&v, b)?;
+        frame::check_displacement(&v)?;
         frame.check_invertible(&v, b).map_err(|err| match err {
             DmpError::Singular(message) => DmpError::Singular(format!("y: {message}")),
             other => other,

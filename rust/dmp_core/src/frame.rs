@@ -19,7 +19,7 @@
 //! `v / max|v_j|`: no intermediate square under- or overflows for any finite `v`.
 
 use crate::config::{DmpConfig, Scaling};
-use crate::error::{check_array, check_len, DmpError, Result};
+use crate::error::{check_array, check_len, check_result, DmpError, Result};
 use crate::Real;
 
 /// The frame of a configuration: its scaling on the first `spatial` dimensions.
@@ -266,7 +266,8 @@ impl Frame {
 /// The frames `S(y0, g)` (or their inverses) of a batch as matrices, `(B, d, d)` row-major.
 ///
 /// `y0` and `goal` are `(B, d)`; the error names the first trajectory whose frame is
-/// singular.
+/// singular, and a frame whose entries overflow (the inverse of a tiny `g - y0`, say) is a
+/// `NonFiniteResult`.
 pub fn matrices<T: Real>(
     config: &DmpConfig,
     y0: &[T],
@@ -286,7 +287,7 @@ pub fn matrices<T: Real>(
         for j in 0..d {
             v[j] = goal[b * d + j] - y0[b * d + j];
         }
-        check_displacement(&v, b)?;
+        check_displacement(&v)?;
         frame.check_invertible(&v, b)?;
         let matrix = &mut out[b * d * d..(b + 1) * d * d];
         for j in 0..d {
@@ -302,18 +303,17 @@ pub fn matrices<T: Real>(
             }
         }
     }
-    Ok(out)
+    // The inverse of a frame of a tiny `g - y0` (1e-310) overflows, as can a huge frame.
+    check_result(if inverse { "inverse frame" } else { "frame" }, out)
 }
 
-/// Checks that `g - y0` of trajectory `b` is finite (it overflows for far-apart endpoints).
-pub(crate) fn check_displacement<T: Real>(v: &[T], b: usize) -> Result<()> {
+/// Checks that `g - y0` is finite (it overflows for far-apart endpoints): finite inputs
+/// whose difference is not, a `NonFiniteResult`.
+pub(crate) fn check_displacement<T: Real>(v: &[T]) -> Result<()> {
     if v.iter().all(|vj| vj.is_finite()) {
         Ok(())
     } else {
-        Err(DmpError::Shape {
-            name: "goal",
-            message: format!("goal - y0 of trajectory {b} overflows"),
-        })
+        Err(DmpError::NonFiniteResult { name: "goal - y0" })
     }
 }
 

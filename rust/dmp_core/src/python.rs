@@ -143,7 +143,15 @@ fn count(field: &'static str, value: &Bound<'_, PyAny>) -> PyResult<usize> {
         .ok_or_else(|| {
             DmpError::Config {
                 field,
-                message: format!("must be a non-negative integer, got {value}"),
+                message: format!(
+                    "must be a non-negative integer below 2^64, got {}",
+                    value
+                        .extract::<f64>()
+                        .map(crate::error::shown)
+                        .unwrap_or_else(
+                            |_| "a value that is not a number of the float range".to_string()
+                        )
+                ),
             }
             .into()
         })
@@ -562,7 +570,7 @@ fn frame_matrices_typed<'py, T: Float>(
     let batch = batch_of(&y0, "y0", 2)?;
     for (name, a) in [("y0", &y0), ("goal", &goal)] {
         if a.shape() != [batch, d] {
-            return Err(PyValueError::new_err(format!(
+            return Err(ShapeError::new_err(format!(
                 "{name}: expected shape ({batch}, {d}), got {:?}",
                 a.shape()
             )));

@@ -3,6 +3,7 @@
 
 use dmp_core::basis::ForcingBasis;
 use dmp_core::forcing::fit_weights;
+use dmp_core::frame::matrices;
 use dmp_core::rollout::{
     inverse_dynamics, rollout, rollout_adjoint, step, OutputGradients, RolloutInput, StepInput,
     MAX_STEP_INDEX,
@@ -134,4 +135,38 @@ fn inverse_dynamics_and_adjoints_that_overflow_are_errors() {
         rollout_adjoint(&c, &force, Some(&scale), &grad),
         Err(DmpError::NonFiniteResult { .. })
     ));
+}
+
+#[test]
+fn frames_that_overflow_are_an_error() {
+    // The inverse frame of a tiny start-to-goal vector is 1 / |v| = 1e310: infinite in f64.
+    let c = DmpConfig::default();
+    let (y0, tiny, far) = ([0.0, 0.0], [1e-310, 0.0], [1e308, 0.0]);
+    assert_eq!(
+        matrices(&c, &y0, &tiny, true),
+        Err(DmpError::NonFiniteResult {
+            name: "inverse frame"
+        })
+    );
+    assert!(matrices(&c, &y0, &tiny, false).is_ok());
+    // goal - y0 overflows for finite endpoints: a result that is not finite, not a shape.
+    assert_eq!(
+        matrices(&c, &[-1e308, 0.0], &far, false),
+        Err(DmpError::NonFiniteResult { name: "goal - y0" })
+    );
+}
+
+#[test]
+fn numbers_in_messages_are_short() {
+    let c = DmpConfig {
+        alpha_z: 1e300,
+        ..Default::default()
+    };
+    let message = c.validate().unwrap_err().to_string();
+    assert!(message.contains("alpha_z = 1e300"), "{message}");
+    assert!(message.len() < 400, "{message}");
+    assert_eq!(dmp_core::error::shown(0.000123456), "0.000123");
+    assert_eq!(dmp_core::error::shown(25.0), "25");
+    assert_eq!(dmp_core::error::shown(1.6569), "1.66");
+    assert_eq!(dmp_core::error::shown(-2.5e-7), "-2.5e-7");
 }
