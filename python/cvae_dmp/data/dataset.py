@@ -370,18 +370,18 @@ def _checked_context(
 ) -> dict[str, np.ndarray]:
     """Validated read-only float64 copies of the ``context`` arrays, each (n_trajectories, k)."""
     if not isinstance(context, Mapping):
-        raise ValueError(f"Dataset.context must be a mapping of names to arrays, got {context!r}")
+        raise DataError(f"Dataset.context must be a mapping of names to arrays, got {context!r}")
     checked = {}
     for name, values in context.items():
         if not isinstance(name, str) or not name:
-            raise ValueError(f"Dataset.context names must be non-empty strings, got {name!r}")
-        array = np.array(values, dtype=np.float64)
+            raise DataError(f"Dataset.context names must be non-empty strings, got {name!r}")
+        array = real_array(values, f"Dataset.context[{name!r}]").astype(np.float64)
         if array.ndim != 2 or array.shape[0] != n_trajectories:
-            raise ValueError(
+            raise DataError(
                 f"Dataset.context[{name!r}] must have shape (B, k) = ({n_trajectories}, k), "
                 f"got shape {array.shape}"
             )
         if not np.isfinite(array).all():
-            raise ValueError(f"Dataset.context[{name!r}] has NaN or infinite values")
+            raise DataError(f"Dataset.context[{name!r}] has NaN or infinite values")
         checked[name] = _read_only(array)
     return checked

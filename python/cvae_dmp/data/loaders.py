@@ -25,18 +25,21 @@ The csv layout
 
 from __future__ import annotations
 
+import contextlib
 import csv
+import io
 import math
 import os
 import zipfile
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from pathlib import Path
-from typing import NamedTuple
+from typing import BinaryIO, NamedTuple
 
 import numpy as np
 import scipy.io
 
-from cvae_dmp.errors import DataError
+from cvae_dmp._files import open_input, open_zip, write_atomically
+from cvae_dmp.errors import CvaeDmpError, DataError, FileError, shown
 
 from .preprocessing import NormalizeMode, ResampleBy, normalize_unit_box, resample, smooth
 from .synthetic import DIGITS, synthetic_digits
@@ -232,7 +235,8 @@ def load_author_digits(
     for name in digits:
         file = Path(directory) / f"{name}.txt"
         try:
-            points = np.loadtxt(file, delimiter=",", ndmin=2)
+            with _text(file) as stream:
+                points = np.loadtxt(stream, delimiter=",", ndmin=2)
         except ValueError as error:
             raise DataError(f"{file} must hold lines 'x,y' of numbers: {error}") from None
         if points.shape[1] != 2 or points.shape[0] == 0 or not np.isfinite(points).all():
@@ -304,8 +308,9 @@ def load_lasa(
 def _lasa_positions(file: Path) -> list[np.ndarray]:
     """The positions of the demos in a LASA ``.mat`` file, each of shape (n, d)."""
     try:
-        variables = scipy.io.loadmat(file, squeeze_me=True, struct_as_record=False)
-    except FileNotFoundError:
+        with open_input(file) as stream:
+            variables = scipy.io.loadmat(stream, squeeze_me=True, struct_as_record=False)
+    except (FileNotFoundError, FileError):
         raise
     except Exception as error:  # scipy raises many types (MatReadError, ValueError, ...)
         raise DataError(
@@ -390,13 +395,14 @@ def load_npz_context(path: PathLike) -> dict[str, np.ndarray]:
     dict of str to ndarray
         Each stored array (shape (B, k) as written by :func:`save_npz`); empty if there are
         none. :class:`~cvae_dmp.data.Dataset` validates them.
+
+    Raises
+    ------
+    DataError
+        If the file is not a readable npz file (see :func:`load_npz`).
     """
-    with np.load(path, allow_pickle=False) as data:
-        return {
-            key[len(CONTEXT_PREFIX) :]: data[key]
-            for key in data.files
-            if key.startswith(CONTEXT_PREFIX)
-        }
+    data = _read_npz(path, (), prefix=CONTEXT_PREFIX)
+    return {key[len(CONTEXT_PREFIX) :]: values for key, values in data.items()}
 
 
 def save_npz(
@@ -411,7 +417,8 @@ def save_npz(
     Parameters
     ----------
     path : str or os.PathLike
-        The file to write, used as given (no ``.npz`` is appended).
+        The file to write, used as given (no ``.npz`` is appended); written atomically
+        (:func:`cvae_dmp._files.write_atomically`), never over a FIFO, device or folder.
     trajectories : ndarray, shape (B, L, d)
         The trajectories.
     labels : ndarray, shape (B,)
@@ -422,14 +429,13 @@ def save_npz(
         Per-trajectory arrays (B, k), stored as ``context_<name>``.
     """
     extra = {f"{CONTEXT_PREFIX}{name}": np.asarray(v) for name, v in (context or {}).items()}
-    with open(path, "wb") as file:
-        np.savez(
-            file,
-            trajectories=np.asarray(trajectories),
-            labels=np.asarray(labels, dtype=np.int64),
-            task_names=np.array(list(task_names), dtype=str),
-            **extra,
-        )
+    arrays = {
+        "trajectories": np.asarray(trajectories),
+        "labels": np.asarray(labels, dtype=np.int64),
+        "task_names": np.array(list(task_names), dtype=str),
+        **extra,
+    }
+    write_atomically(path, lambda stream: np.savez(stream, **arrays))
 
 
 def load_csv(
@@ -467,7 +473,7 @@ def load_csv(
     """
     samples: dict[str, list[tuple[float, list[float]]]] = {}
     task_of: dict[str, str] = {}
-    with open(path, newline="") as file:
+    with _text(path) as file:
         reader = csv.reader(file)
         header = next(reader, [])
         if tuple(header[:3]) != _CSV_FIXED_COLUMNS or len(header) < 4:
@@ -529,13 +535,21 @@ def save_csv(
     Parameters
     ----------
     path : str or os.PathLike
-        The file to write.
+        The file to write, atomically (:func:`cvae_dmp._files.write_atomically`), never
+        over a FIFO, device or folder.
     trajectories : ndarray, shape (B, L, d)
         The trajectories.
     labels : ndarray, shape (B,)
         Index into ``task_names`` of each trajectory.
     task_names : sequence of str, length K
         The tasks' names.
+
+    Raises
+    ------
+    FileError
+        If ``path`` exists and is not a regular file.
+    OSError
+        If the file cannot be written.
     """
     trajectories = np.asarray(trajectories, dtype=np.float64)
     n_dims = trajectories.shape[2]
@@ -544,13 +558,19 @@ def save_csv(
     else:
         coordinates = [f"x{axis}" for axis in range(n_dims)]
     times = np.linspace(0.0, 1.0, trajectories.shape[1]).tolist()
-    with open(path, "w", newline="") as file:
-        writer = csv.writer(file)
+
+    def write(stream: BinaryIO) -> None:
+        text = io.TextIOWrapper(stream, encoding="utf-8", newline="")
+        writer = csv.writer(text)
         writer.writerow([*_CSV_FIXED_COLUMNS, *coordinates])
         for index, (trajectory, label) in enumerate(zip(trajectories, labels, strict=True)):
             task = task_names[int(label)]
             for time, point in zip(times, trajectory.tolist(), strict=True):
                 writer.writerow([index, task, time, *point])
+        text.flush()
+        text.detach()  # the writer closes the stream
+
+    write_atomically(path, write)
 
 
 def real_array(values: object, name: str, kinds: str = "iuf") -> np.ndarray:
@@ -589,38 +609,104 @@ def real_array(values: object, name: str, kinds: str = "iuf") -> np.ndarray:
     return array
 
 
+@contextlib.contextmanager
+def _text(path: PathLike) -> Iterator[io.TextIOWrapper]:
+    """A regular file (:func:`cvae_dmp._files.open_input`) read as UTF-8 text; bytes that
+    are not text or a csv that cannot be parsed (a NUL byte) are a DataError."""
+    with open_input(path) as stream, io.TextIOWrapper(stream, encoding="utf-8", newline="") as text:
+        try:
+            yield text
+        except (UnicodeDecodeError, csv.Error) as error:
+            raise DataError(f"{os.fspath(path)}: not a text file ({error})") from None
+
+
 def _normalized(trajectories: np.ndarray, mode: NormalizeMode | None) -> np.ndarray:
     """``trajectories`` (B, L, d) normalised by ``mode``, or unchanged for None."""
     return trajectories if mode is None else normalize_unit_box(trajectories, mode)
 
 
 def _read_npz(
-    path: PathLike, keys: Sequence[str], optional: Sequence[str] = ()
+    path: PathLike, keys: Sequence[str], optional: Sequence[str] = (), prefix: str | None = None
 ) -> dict[str, np.ndarray]:
-    """The arrays ``keys`` (required) and ``optional`` (where present) of an npz file.
+    """The arrays ``keys`` (required), ``optional`` (where present) and every member whose
+    name starts with ``prefix`` of an npz file, each read and checked before use.
+
+    The file must be a regular file (a FIFO or a device is refused unread) holding a zip
+    archive whose member names are distinct; a member read must be an ``.npy`` array of a
+    dtype without objects (no pickles) whose declared shape matches its stored size
+    (checked before anything is allocated) and whose CRC-32 matches.
 
     Raises
     ------
     FileNotFoundError
         If there is no such file.
+    FileError
+        If ``path`` is not a regular file.
     DataError
-        If the file is not a readable npz archive (empty, truncated, corrupt, a pickle or
-        object array, a member larger than memory) or lacks a key of ``keys``.
+        If the file is not a readable npz archive (empty, truncated, corrupt, an ``.npy``
+        file, repeated or damaged members, a pickle or object array, a declared shape that
+        does not match the data, a member larger than memory) or lacks a key of ``keys``.
     """
-    try:
-        with np.load(path, allow_pickle=False) as data:
-            if not isinstance(data, np.lib.npyio.NpzFile):
-                raise DataError(f"{path}: an .npy array, not an .npz archive")
-            missing = [key for key in keys if key not in data]
-            if missing:
-                raise DataError(f"{path} lacks {missing}; it has {sorted(data.files)}")
-            return {key: data[key] for key in (*keys, *optional) if key in data}
-    except (DataError, FileNotFoundError):
-        raise
-    except (OSError, ValueError, EOFError, MemoryError, zipfile.BadZipFile) as error:
-        raise DataError(
-            f"{path}: not a readable npz file ({type(error).__name__}: {error})"
-        ) from None
+    name = os.fspath(path)
+    with open_input(path) as stream:
+        try:
+            if stream.read(len(np.lib.format.MAGIC_PREFIX)) == np.lib.format.MAGIC_PREFIX:
+                raise DataError(f"{name}: an .npy array, not an .npz archive")
+            stream.seek(0)
+            with open_zip(stream, name) as archive:
+                members: dict[str, zipfile.ZipInfo] = {}
+                for info in archive.infolist():
+                    key = info.filename.removesuffix(".npy")
+                    if key in members:
+                        raise DataError(f"{name}: the array {key!r} is stored twice")
+                    members[key] = info
+                missing = [key for key in keys if key not in members]
+                if missing:
+                    raise DataError(f"{name} lacks {missing}; it has {sorted(members)}")
+                wanted = [
+                    key
+                    for key in members
+                    if key in keys
+                    or key in optional
+                    or (prefix is not None and key.startswith(prefix))
+                ]
+                return {key: _npz_member(archive, members[key], name) for key in wanted}
+        except (CvaeDmpError, FileNotFoundError):
+            raise
+        except (OSError, ValueError, EOFError, MemoryError, zipfile.BadZipFile) as error:
+            raise DataError(
+                f"{name}: not a readable npz file ({type(error).__name__}: {error})"
+            ) from None
+
+
+def _npz_member(archive: zipfile.ZipFile, info: zipfile.ZipInfo, name: str) -> np.ndarray:
+    """The ``.npy`` array of one member, its header checked before its data is allocated."""
+    key = info.filename.removesuffix(".npy")
+    with archive.open(info) as member:
+        version = np.lib.format.read_magic(member)
+        if version == (1, 0):
+            shape, fortran, dtype = np.lib.format.read_array_header_1_0(member)
+        elif version == (2, 0):
+            shape, fortran, dtype = np.lib.format.read_array_header_2_0(member)
+        else:
+            raise DataError(f"{name}: the array {key!r} has the unsupported .npy version {version}")
+        if dtype.hasobject:
+            raise DataError(
+                f"{name}: the array {key!r} holds Python objects (dtype {dtype}), which are "
+                f"not read (they would need pickle)"
+            )
+        size = math.prod(shape) * dtype.itemsize
+        stored = info.file_size - member.tell()
+        if size != stored:
+            raise DataError(
+                f"{name}: the array {key!r} declares shape {shape} of {dtype} "
+                f"({shown(size)} bytes) but stores {shown(stored)} bytes"
+            )
+        data = bytearray(size)
+        if member.readinto(data) != size or member.read(1):  # reading to the end checks the CRC
+            raise DataError(f"{name}: the array {key!r} is truncated")
+    array = np.frombuffer(data, dtype=dtype)
+    return array.reshape(shape[::-1]).T if fortran else array.reshape(shape)
 
 
 def _strings(values: np.ndarray, name: str) -> list[str]:

@@ -30,7 +30,7 @@ import numpy as np
 from scipy.interpolate import make_interp_spline
 from scipy.ndimage import gaussian_filter1d, maximum_filter1d
 
-from cvae_dmp.errors import DataError, OutOfRangeError, UnknownTaskError
+from cvae_dmp.errors import DataError, OutOfRangeError, UnknownTaskError, checked_integer
 
 Piece = tuple[tuple[float, float], ...]
 Stroke = tuple[Piece, ...]
@@ -154,9 +154,11 @@ def synthetic_digits(
         If a digit is unknown (or none is given).
     DataError
         If a digit repeats.
+    ArgumentTypeError
+        If ``n_per_task``, ``n_steps`` or ``seed`` is not an integer.
     OutOfRangeError
-        If ``n_per_task`` or ``n_steps`` is too small, or the set would hold more than
-        ``MAX_VALUES`` values.
+        If ``n_per_task`` or ``n_steps`` is too small, ``seed`` negative, or the set would
+        hold more than ``MAX_VALUES`` values.
     """
     digits = tuple(digits)
     unknown = [digit for digit in digits if digit not in TEMPLATES]
@@ -164,10 +166,9 @@ def synthetic_digits(
         raise UnknownTaskError(f"unknown digits {unknown}; choose from {list(DIGITS)}")
     if len(set(digits)) != len(digits):
         raise DataError(f"digits must not repeat, got {list(digits)}")
-    if n_per_task < 1:
-        raise OutOfRangeError(f"n_per_task must be at least 1, got {n_per_task}")
-    if n_steps < 2:
-        raise OutOfRangeError(f"n_steps must be at least 2, got {n_steps}")
+    n_per_task = checked_integer("n_per_task", n_per_task, 1)
+    n_steps = checked_integer("n_steps", n_steps, 2)
+    seed = checked_integer("seed", seed, 0)
     if len(digits) * n_per_task * n_steps * 2 > MAX_VALUES:
         raise OutOfRangeError(
             f"n_per_task * n_steps: {len(digits)} digits x {n_per_task} x {n_steps} x 2 "

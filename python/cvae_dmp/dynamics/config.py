@@ -10,7 +10,7 @@ from typing import Literal
 import numpy as np
 
 from cvae_dmp import _core
-from cvae_dmp.errors import ArgumentTypeError, ConfigError
+from cvae_dmp.errors import ArgumentTypeError, ConfigError, shown
 
 Scaling = Literal["none", "paper", "similarity", "upright"]
 
@@ -79,32 +79,38 @@ class DMPConfig:
     spatial_dims: int | None = None
 
     def __post_init__(self) -> None:
-        if self.spatial_dims is None:
-            geometric = self.scaling in ("similarity", "upright")
-            spatial = min(self.n_dims, 3) if geometric and isinstance(self.n_dims, int) else None
-            object.__setattr__(self, "spatial_dims", self.n_dims if spatial is None else spatial)
+        if not isinstance(self.scaling, str):
+            raise ArgumentTypeError(
+                f"DMPConfig.scaling must be one of {SCALINGS}, got {shown(self.scaling)}"
+            )
+        if self.scaling not in SCALINGS:
+            raise ConfigError(f"DMPConfig.scaling must be one of {SCALINGS}, got {self.scaling!r}")
         for name in ("n_dims", "n_basis", "n_steps", "spatial_dims"):
             value = getattr(self, name)
+            if name == "spatial_dims" and value is None:
+                geometric = self.scaling in ("similarity", "upright")
+                value = min(self.n_dims, 3) if geometric else self.n_dims
             if isinstance(value, bool):
                 raise ArgumentTypeError(f"DMPConfig.{name} must be an integer, got {value!r}")
             try:
                 object.__setattr__(self, name, operator.index(value))
             except TypeError:
                 raise ArgumentTypeError(
-                    f"DMPConfig.{name} must be an integer, got {value!r}"
+                    f"DMPConfig.{name} must be an integer, got {shown(value)}"
                 ) from None
-        if self.beta_z is None:
-            object.__setattr__(self, "beta_z", float(self.alpha_z) / 4.0)
         for name in ("alpha_z", "beta_z", "alpha_x", "tau", "run_time"):
             value = getattr(self, name)
+            if name == "beta_z" and value is None:
+                object.__setattr__(self, name, self.alpha_z / 4.0)
+                continue
             if isinstance(value, bool) or not isinstance(value, (int, float, np.floating)):
-                raise ArgumentTypeError(f"DMPConfig.{name} must be a real number, got {value!r}")
+                raise ArgumentTypeError(
+                    f"DMPConfig.{name} must be a real number, got {shown(value)}"
+                )
             try:
                 object.__setattr__(self, name, float(value))
             except OverflowError:
-                raise ConfigError(f"DMPConfig.{name} must be finite, got {value!r}") from None
-        if self.scaling not in SCALINGS:
-            raise ConfigError(f"DMPConfig.scaling must be one of {SCALINGS}, got {self.scaling!r}")
+                raise ConfigError(f"DMPConfig.{name} must be finite, got {shown(value)}") from None
         core_config(self)
 
     @property

@@ -7,7 +7,7 @@ import operator
 from dataclasses import asdict, dataclass, fields
 from typing import Any
 
-from cvae_dmp.errors import ArgumentTypeError, ConfigError
+from cvae_dmp.errors import ArgumentTypeError, ConfigError, shown
 
 __all__ = ["MAX_FINETUNE_STEPS", "ModelConfig"]
 
@@ -43,25 +43,29 @@ _REALS = {
 
 def _integer(name: str, value: object, bounds: tuple[int, int]) -> int:
     if isinstance(value, bool):
-        raise ArgumentTypeError(f"ModelConfig.{name} must be an integer, got {value!r}")
+        raise ArgumentTypeError(f"ModelConfig.{name} must be an integer, got {shown(value)}")
     try:
         value = operator.index(value)
     except TypeError:
-        raise ArgumentTypeError(f"ModelConfig.{name} must be an integer, got {value!r}") from None
+        raise ArgumentTypeError(
+            f"ModelConfig.{name} must be an integer, got {shown(value)}"
+        ) from None
     low, high = bounds
     if not low <= value <= high:
-        raise ConfigError(f"ModelConfig.{name} must be in [{low}, {high}], got {value}")
+        raise ConfigError(
+            f"ModelConfig.{name} must be in [{low}, {shown(high)}], got {shown(value)}"
+        )
     return value
 
 
 def _real(name: str, value: object) -> float:
     if isinstance(value, (bool, str, bytes)):
-        raise ArgumentTypeError(f"ModelConfig.{name} must be a real number, got {value!r}")
+        raise ArgumentTypeError(f"ModelConfig.{name} must be a real number, got {shown(value)}")
     try:
         return float(value)
     except (TypeError, ValueError, OverflowError):
         raise ArgumentTypeError(
-            f"ModelConfig.{name} must be a real number, got {value!r}"
+            f"ModelConfig.{name} must be a real number, got {shown(value)}"
         ) from None
 
 
@@ -199,7 +203,7 @@ class ModelConfig:
                 wanted = f"{'>' if open_low else '>='} {low}" + (
                     f" and <= {high}" if high < math.inf else ", finite"
                 )
-                raise ConfigError(f"ModelConfig.{name} must be {wanted}, got {value}")
+                raise ConfigError(f"ModelConfig.{name} must be {wanted}, got {shown(value)}")
             object.__setattr__(self, name, value)
         weights = tuple(_real("finetune_weights", w) for w in self._sequence("finetune_weights"))
         if len(weights) != 3 or not all(math.isfinite(w) and w >= 0 for w in weights):

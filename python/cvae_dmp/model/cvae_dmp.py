@@ -12,6 +12,7 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
+from cvae_dmp._files import path_name
 from cvae_dmp.data import Dataset, UnknownTaskError
 from cvae_dmp.data.loaders import real_array
 from cvae_dmp.dynamics import DMPConfig, inverse_dynamics, rollout
@@ -651,6 +652,9 @@ class CVAEDMP:
         size = len(initial)
         y0, g = self._points("start", start, size), self._points("goal", goal, size)
         n_blocks = len(self.task_names) if source is None else 1
+        via_points = real_array(via_points, "via_points")
+        if via_times is not None:
+            via_times = real_array(via_times, "via_times")
         if np.ndim(via_points) == 3:
             via_points = np.tile(via_points, (n_blocks, 1, 1))
         if via_times is not None and np.ndim(via_times) == 2:
@@ -728,6 +732,7 @@ class CVAEDMP:
             "force_mean": (dmp.n_steps, dmp.n_dims),
             "force_std": (dmp.n_steps, dmp.n_dims),
             "task_scale": (n_tasks, dmp.n_dims),
+            "latent_scale": (n_tasks,),
         }
         for name, shape in expected.items():
             value = getattr(self, name)
@@ -737,8 +742,15 @@ class CVAEDMP:
                 return f"{name} has shape {tuple(value.shape)}, expected {shape}"
             if not torch.isfinite(value).all():
                 return f"{name} holds NaN or infinite values"
-        if not (self.force_std > 0).all():
-            return "force_std is not positive"
+        for name in ("force_std", "latent_scale"):
+            if not (getattr(self, name) > 0).all():
+                return f"{name} is not positive"
+        demos = self.demonstrations
+        if demos is not None and (demos.n_steps, demos.n_dims) != (dmp.n_steps, dmp.n_dims):
+            return (
+                f"the demonstrations have (L, d) = {(demos.n_steps, demos.n_dims)}, the "
+                f"configuration {(dmp.n_steps, dmp.n_dims)}"
+            )
         for key, tensor in self.network.state_dict().items():
             if tensor.is_floating_point() and not torch.isfinite(tensor).all():
                 return f"network weight {key} holds NaN or infinite values"
@@ -802,8 +814,8 @@ class CVAEDMP:
             distinct strings, weights whose shapes differ from the configuration's (checked
             before anything is allocated), statistics of the wrong shape, type or not finite.
         """
-        name = os.fspath(path)
-        content = io.load_model(path)
+        name = path_name(path)
+        content = io.load_model(name)
 
         def inconsistent(reason: object) -> io.ModelFileError:
             return io.ModelFileError(f"{name}: inconsistent model content ({reason})")
@@ -845,7 +857,7 @@ class CVAEDMP:
             )
         except io.ModelFileError:
             raise
-        except (KeyError, TypeError, ValueError, RuntimeError) as err:
+        except (KeyError, TypeError, ValueError, RuntimeError, AttributeError) as err:
             raise inconsistent(err) from None
         problem = model._problem()
         if problem is not None:

@@ -83,7 +83,8 @@ class ViaPoints:
         index = None
         if times is not None:
             stamps = real_array(times, "via_times").astype(np.float64)
-            stamps = np.broadcast_to(stamps, array.shape[:2]) if stamps.ndim == 1 else stamps
+            if stamps.shape == array.shape[1:2]:
+                stamps = np.broadcast_to(stamps, array.shape[:2])
             if stamps.shape != array.shape[:2]:
                 raise ShapeError(
                     f"via_times: expected shape ({array.shape[1]},) or {array.shape[:2]}, got "

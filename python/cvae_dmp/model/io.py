@@ -3,13 +3,12 @@
 from __future__ import annotations
 
 import os
-from pathlib import Path
 from typing import Any
 
 import torch
 
-from cvae_dmp._files import write_atomically
-from cvae_dmp.errors import ModelFileError
+from cvae_dmp._files import open_input, open_zip, path_name, write_atomically
+from cvae_dmp.errors import FileError, ModelFileError
 
 __all__ = ["FORMAT", "FORMAT_VERSION", "ModelFileError", "load_model", "save_model"]
 
@@ -32,6 +31,8 @@ def save_model(path: str | os.PathLike, content: dict[str, Any]) -> None:
 
     Raises
     ------
+    FileError
+        If ``path`` exists and is not a regular file (a FIFO, a device, a folder).
     OSError
         If the file cannot be written; the message names ``path``.
     """
@@ -53,20 +54,31 @@ def load_model(path: str | os.PathLike) -> dict[str, Any]:
 
     Raises
     ------
+    ArgumentTypeError
+        If ``path`` is not a str or os.PathLike (``None``, say).
     ModelFileError
-        Saying whether the file is missing, unreadable (truncated or not a torch archive),
-        not a cvae_dmp model, or of an unsupported format version.
+        Saying whether the file is missing, not a regular file (a FIFO or a device is
+        refused unread), unreadable (truncated, a damaged member whose CRC-32 does not
+        match, repeated members, not a torch archive), not a cvae_dmp model, or of an
+        unsupported format version.
     """
-    name = os.fspath(path)
-    if not Path(name).is_file():
-        raise ModelFileError(f"{name}: no such model file")
+    name = path_name(path)
     try:
-        content = torch.load(name, map_location="cpu", weights_only=True)
-    except Exception as err:  # torch.load raises many types for a damaged file
-        raise ModelFileError(
-            f"{name}: not a readable cvae_dmp model file (truncated or another format: "
-            f"{type(err).__name__}: {str(err).splitlines()[0] if str(err) else ''})"
-        ) from None
+        stream = open_input(name)
+    except FileNotFoundError:
+        raise ModelFileError(f"{name}: no such model file") from None
+    except FileError as err:
+        raise ModelFileError(str(err)) from None
+    with stream:
+        try:
+            open_zip(stream, name, verify=True).close()
+            stream.seek(0)
+            content = torch.load(stream, map_location="cpu", weights_only=True)
+        except Exception as err:  # zipfile and torch.load raise many types for a damaged file
+            raise ModelFileError(
+                f"{name}: not a readable cvae_dmp model file (truncated, damaged or another "
+                f"format: {type(err).__name__}: {str(err).splitlines()[0] if str(err) else ''})"
+            ) from None
     if not isinstance(content, dict) or content.get("format") != FORMAT:
         raise ModelFileError(f"{name}: a torch file, but not a cvae_dmp model")
     if content.get("version") != FORMAT_VERSION:
