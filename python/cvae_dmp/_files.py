@@ -30,7 +30,15 @@ from typing import BinaryIO
 
 from cvae_dmp.errors import ArgumentTypeError, FileError
 
-__all__ = ["check_output", "open_input", "open_zip", "path_name", "write_atomically"]
+__all__ = [
+    "check_output",
+    "open_input",
+    "open_zip",
+    "path_name",
+    "probe_folder",
+    "write_atomically",
+    "write_text",
+]
 
 #: What a file type other than a regular file is called in the errors.
 _KINDS = (
@@ -148,16 +156,34 @@ def check_output(path: str | os.PathLike, probe: bool = False) -> Path:
     if not target.parent.is_dir():
         raise FileNotFoundError(f"{name}: no such folder {target.parent}")
     if probe:
-        temporary = _temporary(target)
         try:
-            with open(temporary, "xb"):
-                pass
-            temporary.unlink()
-        except OSError as error:
-            raise FileError(
-                f"{name}: cannot write in {target.parent} ({error.strerror or error})"
-            ) from None
+            probe_folder(target.parent)
+        except FileError as error:
+            raise FileError(f"{name}: {error}") from None
     return target
+
+
+def probe_folder(folder: str | os.PathLike) -> None:
+    """Checks that files can be created in ``folder`` by creating and removing one.
+
+    Parameters
+    ----------
+    folder : str or os.PathLike
+        An existing folder.
+
+    Raises
+    ------
+    FileError
+        If no file can be created there (read-only, ``/proc``, permissions, also for
+        root); the message names ``folder``.
+    """
+    temporary = _temporary(Path(folder) / ".cvae_dmp")
+    try:
+        with open(temporary, "xb"):
+            pass
+        temporary.unlink()
+    except OSError as error:
+        raise FileError(f"cannot write in {folder} ({error.strerror or error})") from None
 
 
 def _temporary(target: Path) -> Path:
@@ -208,6 +234,17 @@ def write_atomically(path: str | os.PathLike, write: Callable[[BinaryIO], None])
         if isinstance(error, OSError) and error.errno is not None:
             raise OSError(error.errno, error.strerror, name) from None
         raise
+
+
+def write_text(path: str | os.PathLike, text: str) -> None:
+    """Write ``text`` (UTF-8) to ``path`` by :func:`write_atomically`.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+    text : str
+    """
+    write_atomically(path, lambda stream: stream.write(text.encode()))
 
 
 def open_input(path: str | os.PathLike, argument: str = "path") -> BinaryIO:

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import sys
 import time
 from collections.abc import Callable, Sequence
@@ -20,15 +19,17 @@ from typing import Any
 
 import numpy as np
 
-from cvae_dmp._files import write_atomically
+from cvae_dmp._files import check_output, probe_folder, write_text
+from cvae_dmp._options import Parser, count, number, seed
 from cvae_dmp.data import Dataset
 from cvae_dmp.dynamics import DMPConfig
 from cvae_dmp.dynamics.config import SCALINGS
-from cvae_dmp.errors import CvaeDmpError
+from cvae_dmp.errors import CvaeDmpError, FileError
 from cvae_dmp.evaluation import BASELINES, evaluate, make_baselines, task_names, write_report
 from cvae_dmp.evaluation.figures import write_figures
 from cvae_dmp.evaluation.protocol import markdown
 from cvae_dmp.model import CVAEDMP, ModelConfig, Trajectories
+from cvae_dmp.model.config import INTEGER_FIELDS
 
 __all__ = ["FORMATS", "PAPER_TASKS", "build_parser", "load_dataset", "main", "table"]
 
@@ -39,6 +40,8 @@ OUTPUT_SUFFIXES = (".npz", ".csv")
 ROBOT_EXTRA = "pip install 'cvae_dmp[robot]'"
 #: The most random goals per task of ``evaluate`` and ``demo``.
 MAX_GOALS = 100_000
+#: The most trajectories of one ``generate``.
+MAX_GENERATE = 100_000
 #: Exceptions that bad input causes: one line on stderr and exit status 2.
 USER_ERRORS = (CvaeDmpError, ValueError, KeyError, OSError, ImportError, MemoryError)
 
@@ -49,6 +52,10 @@ class InputError(CvaeDmpError):
 
 def writable_file(path: str, option: str) -> Path:
     """Checks, before any work, that ``path`` can be written as a file (creating its folder).
+
+    A file is created and removed next to it (:func:`cvae_dmp._files.check_output`), so a
+    folder that cannot be written in is found now, also where permissions do not tell (as
+    root under ``/proc``, a read-only file system).
 
     Parameters
     ----------
@@ -63,19 +70,20 @@ def writable_file(path: str, option: str) -> Path:
     Raises
     ------
     InputError
-        If ``path`` is a folder, or its folder cannot be created or written to.
+        If ``path`` is a folder or another file that is not a regular file (a FIFO, a
+        device: never replaced), or its folder cannot be created or written to.
     """
     out = Path(path)
-    if out.is_dir():
-        raise InputError(f"{option} {path}: is a folder, expected a file")
     writable_folder(str(out.parent), option, what=path)
-    if out.exists() and not os.access(out, os.W_OK):
-        raise InputError(f"{option} {path}: cannot write to it (permission denied)")
+    try:
+        check_output(out)
+    except OSError as err:
+        raise InputError(f"{option} {err}") from None
     return out
 
 
 def writable_folder(path: str, option: str, what: str | None = None) -> Path:
-    """Creates folder ``path`` if needed and checks that it can be written to.
+    """Creates folder ``path`` if needed and checks that files can be created in it.
 
     Parameters
     ----------
@@ -102,13 +110,11 @@ def writable_folder(path: str, option: str, what: str | None = None) -> Path:
         raise InputError(
             f"{option} {what or path}: cannot create {folder} ({err.strerror or err})"
         ) from None
-    if not os.access(folder, os.W_OK | os.X_OK):
-        raise InputError(f"{option} {what or path}: cannot write in {folder} (permission denied)")
+    try:
+        probe_folder(folder)
+    except FileError as err:
+        raise InputError(f"{option} {what or path}: {err}") from None
     return folder
-
-
-def _write_text(path: str, text: str) -> None:
-    write_atomically(path, lambda stream: stream.write(text.encode()))
 
 
 def load_dataset(data: str | None, data_format: str, tasks: Sequence[str] | None) -> Dataset:
@@ -187,14 +193,8 @@ def _context(args: argparse.Namespace) -> dict[str, list[float]] | None:
     return None if not args.context else dict(args.context)
 
 
-def _check_goals(goals: int) -> None:
-    """Checks ``--goals`` before the evaluation starts."""
-    if not 1 <= goals <= MAX_GOALS:
-        raise InputError(f"--goals {goals}: n_goals must be >= 1 and at most {MAX_GOALS}")
-
-
 def _load_model(path: str) -> CVAEDMP:
-    if not Path(path).is_file():
+    if not Path(path).exists():
         raise InputError(f"--model {path}: no such file")
     return CVAEDMP.load(path)
 
@@ -229,12 +229,13 @@ def _baselines(args: argparse.Namespace, model: CVAEDMP, config: ModelConfig) ->
 
 def _train(args: argparse.Namespace) -> None:
     writable_file(args.out, "--out")
+    config = _config(args)
     dataset = load_dataset(args.data, args.format, args.tasks)
     dmp = None
     if args.scaling is not None:
         dmp = DMPConfig(n_dims=dataset.n_dims, n_steps=dataset.n_steps, scaling=args.scaling)
     begin = time.perf_counter()
-    model = CVAEDMP(_config(args), dmp).fit(dataset, progress=False)
+    model = CVAEDMP(config, dmp).fit(dataset, progress=False)
     model.save(args.out)
     print(
         f"trained on {len(dataset)} demonstrations of {dataset.task_names} in "
@@ -243,8 +244,8 @@ def _train(args: argparse.Namespace) -> None:
 
 
 def _generate(args: argparse.Namespace) -> None:
-    model = _load_model(args.model)
     out = _output(args.out)
+    model = _load_model(args.model)
     result = model.generate(
         args.task, args.start, args.goal, n=args.n, sample=not args.mean, context=_context(args)
     )
@@ -253,8 +254,8 @@ def _generate(args: argparse.Namespace) -> None:
 
 
 def _finetune(args: argparse.Namespace) -> None:
-    model = _load_model(args.model)
     out = _output(args.out)
+    model = _load_model(args.model)
     source = None if args.task == "auto" else args.task
     result = model.finetune(
         source, args.start, args.goal, via_points=args.via, context=_context(args)
@@ -271,12 +272,11 @@ def _finetune(args: argparse.Namespace) -> None:
 
 
 def _evaluate(args: argparse.Namespace) -> None:
-    _check_goals(args.goals)
     for option, path in (("--json", args.json), ("--markdown", args.markdown)):
         if path:
             writable_file(path, option)
-    dataset = load_dataset(args.data, args.format, args.tasks)
     config = _config(args)
+    dataset = load_dataset(args.data, args.format, args.tasks)
     model = _load_model(args.model) if args.model else CVAEDMP(config)
     report = evaluate(
         model,
@@ -287,9 +287,9 @@ def _evaluate(args: argparse.Namespace) -> None:
     )
     text = json.dumps(table(report), indent=2)
     if args.json:
-        _write_text(args.json, text + "\n")
+        write_text(args.json, text + "\n")
     if args.markdown:
-        _write_text(args.markdown, markdown(report))
+        write_text(args.markdown, markdown(report))
     print(text)
 
 
@@ -302,10 +302,9 @@ def _plot(args: argparse.Namespace) -> None:
 
 
 def _demo(args: argparse.Namespace) -> None:
-    _check_goals(args.goals)
     out = writable_folder(args.out, "--out")
-    dataset = Dataset.builtin(digits=PAPER_TASKS, seed=args.seed)
     config = _config(args)
+    dataset = Dataset.builtin(digits=PAPER_TASKS, seed=args.seed)
     model = CVAEDMP(config)
     report = evaluate(
         model,
@@ -339,7 +338,7 @@ def _robot(args: argparse.Namespace) -> None:
         raise InputError(
             f"needs the robot extra (the module {err.name!r} is not installed): {ROBOT_EXTRA}"
         ) from None
-    parser = argparse.ArgumentParser(prog="cvae-dmp")
+    parser = Parser(prog="cvae-dmp")
     commands = parser.add_subparsers(dest="command", required=True)
     robot_cli.add_parser(commands)
     robot_cli.add_demos_parser(commands)
@@ -356,22 +355,12 @@ def _robot(args: argparse.Namespace) -> None:
 # ------------------------------------------------------------------------ parsers
 
 
-def _point(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not np.isfinite(value):
-        raise argparse.ArgumentTypeError(f"not a finite number: {text!r}")
-    return value
-
-
 def _context_entry(text: str) -> tuple[str, list[float]]:
     """``name=v1,v2,...`` as the name and its finite values."""
     name, equals, values = text.partition("=")
     if not name or not equals:
         raise argparse.ArgumentTypeError(f"expected ENTRY=V[,V...], got {text!r}")
-    return name, [_point(value) for value in values.split(",")]
+    return name, [number(value) for value in values.split(",")]
 
 
 def _data_arguments(sub: argparse.ArgumentParser) -> None:
@@ -382,11 +371,15 @@ def _data_arguments(sub: argparse.ArgumentParser) -> None:
 
 def _model_arguments(sub: argparse.ArgumentParser) -> None:
     """Training options (ModelConfig defaults when not given) and the seed."""
-    sub.add_argument("--epochs", type=int, help="training epochs")
-    sub.add_argument("--batch-size", type=int, help="minibatch size")
-    sub.add_argument("--max-steps", type=int, help="at most this many Adam steps of training")
-    sub.add_argument("--augment-per-demo", type=int, help="augmented samples per demonstration")
-    sub.add_argument("--finetune-steps", type=int, help="Adam steps of a via-point fine-tune")
+    for option, help_text in (
+        ("--epochs", "training epochs"),
+        ("--batch-size", "minibatch size"),
+        ("--max-steps", "at most this many Adam steps of training"),
+        ("--augment-per-demo", "augmented samples per demonstration"),
+        ("--finetune-steps", "Adam steps of a via-point fine-tune"),
+    ):
+        low, high = INTEGER_FIELDS[option[2:].replace("-", "_")]
+        sub.add_argument(option, type=count(low, high), help=f"{help_text} ({low} to {high})")
     sub.add_argument(
         "--context",
         nargs="+",
@@ -394,7 +387,7 @@ def _model_arguments(sub: argparse.ArgumentParser) -> None:
         metavar="ENTRY",
         help="condition on these context entries of the data (.npz) besides the task",
     )
-    sub.add_argument("--seed", type=int, default=0)
+    sub.add_argument("--seed", type=seed, default=0)
 
 
 def _baseline_arguments(sub: argparse.ArgumentParser) -> None:
@@ -409,8 +402,8 @@ def _baseline_arguments(sub: argparse.ArgumentParser) -> None:
 
 def _start_goal_arguments(sub: argparse.ArgumentParser) -> None:
     sub.add_argument("--model", required=True, help="a model saved by train")
-    sub.add_argument("--start", type=_point, nargs="+", required=True, help="start point")
-    sub.add_argument("--goal", type=_point, nargs="+", required=True, help="goal point")
+    sub.add_argument("--start", type=number, nargs="+", required=True, help="start point")
+    sub.add_argument("--goal", type=number, nargs="+", required=True, help="goal point")
     sub.add_argument("--out", required=True, help="trajectories to write (.npz or .csv)")
     sub.add_argument(
         "--context",
@@ -440,7 +433,7 @@ def add_generate(commands: argparse._SubParsersAction) -> None:
     sub = commands.add_parser("generate", help="trajectories of a task for a start and goal")
     sub.add_argument("task", help="a task of the model")
     _start_goal_arguments(sub)
-    sub.add_argument("-n", type=int, default=1, help="number of trajectories")
+    sub.add_argument("-n", type=count(1, MAX_GENERATE), default=1, help="number of trajectories")
     sub.add_argument("--mean", action="store_true", help="the mean latent instead of samples")
     sub.set_defaults(run=_generate)
 
@@ -452,7 +445,7 @@ def add_finetune(commands: argparse._SubParsersAction) -> None:
     _start_goal_arguments(sub)
     sub.add_argument(
         "--via",
-        type=_point,
+        type=number,
         nargs="+",
         action="append",
         required=True,
@@ -470,7 +463,7 @@ def add_evaluate(commands: argparse._SubParsersAction) -> None:
     sub.add_argument("--model", help="a saved model (else one is trained here)")
     sub.add_argument("--json", help="where to write the table (JSON)")
     sub.add_argument("--markdown", help="where to write the table (Markdown)")
-    sub.add_argument("--goals", type=int, default=50, help="random goals per task")
+    sub.add_argument("--goals", type=count(1, MAX_GOALS), default=50, help="random goals per task")
     sub.set_defaults(run=_evaluate)
 
 
@@ -480,7 +473,7 @@ def add_plot(commands: argparse._SubParsersAction) -> None:
     sub.add_argument("--model", required=True, help="a model saved by train")
     sub.add_argument("--out", required=True, help="folder for the figures")
     _data_arguments(sub)
-    sub.add_argument("--seed", type=int, default=0)
+    sub.add_argument("--seed", type=seed, default=0)
     sub.set_defaults(run=_plot)
 
 
@@ -507,7 +500,7 @@ def add_demo(commands: argparse._SubParsersAction) -> None:
         "demo", help="train on the built-in digits, evaluate, write the report and figures"
     )
     sub.add_argument("--out", default="results/demo", help="folder for report and figures")
-    sub.add_argument("--goals", type=int, default=50, help="random goals per task")
+    sub.add_argument("--goals", type=count(1, MAX_GOALS), default=50, help="random goals per task")
     _model_arguments(sub)
     _baseline_arguments(sub)
     sub.set_defaults(run=_demo)
@@ -528,7 +521,7 @@ COMMANDS: tuple[Callable[[argparse._SubParsersAction], None], ...] = (
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``cvae-dmp``, with the subcommands of :data:`COMMANDS`."""
-    parser = argparse.ArgumentParser(
+    parser = Parser(
         prog="cvae-dmp", description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
     parser.add_argument(
@@ -552,15 +545,27 @@ def main(argv: Sequence[str] | None = None) -> int:
     -------
     int
         0 on success, 2 for bad input (one line on stderr), 1 for an internal error (one
-        line; ``--debug`` shows its traceback). Malformed options exit through argparse
-        (also with 2).
+        line; ``--debug`` shows its traceback), 130 when interrupted (Ctrl-C: one line,
+        ``interrupted``; no partial output is left). Malformed options exit through
+        argparse (also with 2).
     """
-    parser = build_parser()
-    args, extra = parser.parse_known_args(argv)
-    if args.command in ROBOT_COMMANDS:
-        args.arguments = extra
-    elif extra:
-        parser.error(f"unrecognized arguments: {' '.join(extra)}")
+    command = "cvae-dmp"
+    try:
+        parser = build_parser()
+        args, extra = parser.parse_known_args(argv)
+        command = f"cvae-dmp {args.command}"
+        if args.command in ROBOT_COMMANDS:
+            args.arguments = extra
+        elif extra:
+            parser.error(f"unrecognized arguments: {' '.join(extra)}")
+        return _run(args)
+    except KeyboardInterrupt:
+        print(f"{command}: interrupted", file=sys.stderr)
+        return 130
+
+
+def _run(args: argparse.Namespace) -> int:
+    """Runs a parsed command: its exit status, with one line on stderr for an error."""
     try:
         args.run(args)
     except USER_ERRORS as err:

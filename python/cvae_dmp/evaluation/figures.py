@@ -18,6 +18,7 @@ import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 
+from cvae_dmp._files import write_atomically
 from cvae_dmp.data import Dataset
 from cvae_dmp.dynamics import via_point_distance
 from cvae_dmp.evaluation.protocol import protocol_cases, protocol_via_points, task_anchor
@@ -65,9 +66,10 @@ def _style(ax: Axes, title: str) -> None:
 
 
 def _save(fig: Figure, path: str | os.PathLike) -> Path:
+    """Writes ``fig`` to ``path`` (its folder created) atomically, in the suffix's format."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=100)
+    write_atomically(path, lambda stream: fig.savefig(stream, dpi=100, format=path.suffix[1:]))
     return path
 
 

@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from cvae_dmp._files import write_text
 from cvae_dmp.data import DIGITS, Dataset
 from cvae_dmp.dynamics import DMPConfig, via_point_distance
 from cvae_dmp.model import CVAEDMP, ModelConfig
@@ -391,13 +392,13 @@ def write_report(report: dict[str, Any], path: str | os.PathLike) -> tuple[Path,
     Returns
     -------
     (Path, Path)
-        The JSON and Markdown files.
+        The JSON and Markdown files, each written atomically.
     """
     base = Path(path)
     base.parent.mkdir(parents=True, exist_ok=True)
     json_path, md_path = base.with_suffix(".json"), base.with_suffix(".md")
-    json_path.write_text(json.dumps(report, indent=2) + "\n")
-    md_path.write_text(markdown(report))
+    write_text(json_path, json.dumps(report, indent=2) + "\n")
+    write_text(md_path, markdown(report))
     return json_path, md_path
 
 

@@ -9,13 +9,13 @@ from typing import Any
 
 from cvae_dmp.errors import ArgumentTypeError, ConfigError, shown
 
-__all__ = ["MAX_FINETUNE_STEPS", "ModelConfig"]
+__all__ = ["INTEGER_FIELDS", "MAX_FINETUNE_STEPS", "ModelConfig"]
 
 #: The most Adam steps of one fine-tune.
 MAX_FINETUNE_STEPS = 10**6
 
 #: Integer fields and their ranges (upper bounds keep the network and the training finite).
-_INTEGERS = {
+INTEGER_FIELDS = {
     "latent_dim": (1, 4096),
     "encoder_hidden": (1, 65536),
     "epochs": (1, 10**6),
@@ -186,7 +186,7 @@ class ModelConfig:
     seed: int = 0
 
     def __post_init__(self) -> None:
-        for name, bounds in _INTEGERS.items():
+        for name, bounds in INTEGER_FIELDS.items():
             object.__setattr__(self, name, _integer(name, getattr(self, name), bounds))
         for name, (length, bounds) in _WIDTHS.items():
             widths = self._sequence(name)

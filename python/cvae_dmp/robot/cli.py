@@ -10,7 +10,15 @@ import sys
 import warnings
 from pathlib import Path
 
+from cvae_dmp._options import count, seed
+
 __all__ = ["add_demos_parser", "add_parser", "run", "run_demos"]
+
+#: Caps of the counts (far beyond any run that ends within hours).
+MAX_EPISODES = 10_000
+MAX_WORKERS = 1024
+MAX_PER_TASK = 10_000
+MAX_SAMPLES = 10_000
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> None:
@@ -53,7 +61,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     )
     parser.add_argument(
         "--workers",
-        type=int,
+        type=count(1, MAX_WORKERS),
         help="worker processes that play the episodes (default: the number of cores); the "
         "results do not depend on it",
     )
@@ -65,12 +73,15 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         help="what makes the strokes (several, or all: side by side on the same seeds)",
     )
     parser.add_argument(
-        "--episodes", type=int, default=20, help="number of episodes (per task for a group)"
+        "--episodes",
+        type=count(1, MAX_EPISODES),
+        default=20,
+        help="number of episodes (per task for a group)",
     )
-    parser.add_argument("--seed", type=int, default=0, help="seed of episode 0")
+    parser.add_argument("--seed", type=seed, default=0, help="seed of episode 0")
     parser.add_argument("--model", help="a CVAEDMP trained on `cvae-dmp demos` output")
     parser.add_argument(
-        "--model-seed", type=int, default=0, help="seed of the model trained without --model"
+        "--model-seed", type=seed, default=0, help="seed of the model trained without --model"
     )
     parser.add_argument(
         "--context",
@@ -190,20 +201,22 @@ def add_demos_parser(subparsers: argparse._SubParsersAction) -> None:
     )
     parser.add_argument(
         "--per-task",
-        type=int,
+        type=count(1, MAX_PER_TASK),
         default=DEFAULT_PER_TASK,
         help="successful demonstrations per environment",
     )
     parser.add_argument(
         "--seed",
-        type=int,
+        type=seed,
         default=100_000,
         help="seed of the first episode (evaluated seeds lie below 100000)",
     )
-    parser.add_argument("--steps", type=int, default=100, help="samples per demonstration")
+    parser.add_argument(
+        "--steps", type=count(2, MAX_SAMPLES), default=100, help="samples per demonstration"
+    )
     parser.add_argument(
         "--linger",
-        type=int,
+        type=count(0, MAX_SAMPLES),
         default=LINGER,
         help="ticks recorded after an episode's first success",
     )

@@ -40,6 +40,7 @@ import numpy as np
 
 from cvae_dmp.data import Dataset
 from cvae_dmp.dynamics import DMPConfig, fit_weights, forcing, rollout
+from cvae_dmp.errors import DataError
 from cvae_dmp.model import CVAEDMP
 from cvae_dmp.robot.tasks import TaskSpec
 
@@ -242,7 +243,14 @@ class Skill:
         ------
         ValueError
             If the data set lacks a stroke of the task or a context entry (naming it).
+        DataError
+            If its strokes are not ``(x, y, z, grip)`` trajectories (d = 4).
         """
+        if strokes.n_dims != 4:
+            raise DataError(
+                f"model: the strokes of task {spec.task!r} must be (x, y, z, grip) "
+                f"trajectories, got d = {strokes.n_dims} (train it on `cvae-dmp demos` output)"
+            )
         names = spec.stroke_names()
         missing = [name for name in names if name not in strokes.task_names]
         if missing:
