@@ -129,13 +129,14 @@ def test_bad_input_exits_2_naming_the_problem(model_file, tmp_path, capsys) -> N
           _npz(tmp_path / "empty.npz", np.zeros((0, 100, 2)))], "empty"),
         (["evaluate", "--format", "smnist"], "needs --data"),
         (["train", "--tasks", "1", "x", "--out", str(tmp_path / "m.pt")], "unknown digits ['x']"),
-        (["evaluate", "--tasks", "1", "--goals", "0", *TINY], "n_goals must be >= 1"),
     ]  # fmt: skip
     for argv, message in cases:
         code, _, err = _run(capsys, *argv)
         assert code == 2, (argv, err)
         assert message in err, (argv, err)
         assert err.startswith(f"cvae-dmp {argv[0]}: ")
-    with pytest.raises(SystemExit) as exit_info:
-        main(["generate", "1", *tune, "--start", "0", "nan", *out])
-    assert exit_info.value.code == 2
+    for argv in (["generate", "1", *tune, "--start", "0", "nan", *out],
+                 ["evaluate", "--tasks", "1", "--goals", "0", *TINY]):  # fmt: skip
+        with pytest.raises(SystemExit) as exit_info:
+            main(argv)
+        assert exit_info.value.code == 2

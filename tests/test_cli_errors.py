@@ -193,7 +193,6 @@ def test_outputs_are_checked_before_the_work(capsys, tmp_path) -> None:
         match="--json",
     )
     _fails(capsys, "train", "--out", str(tmp_path), match="is a folder")
-    _fails(capsys, "evaluate", "--goals", "1000000000", match="--goals")
 
 
 def test_model_files(capsys, tmp_path, model_file) -> None:

@@ -234,11 +234,11 @@ def load_author_digits(
     paths = []
     for name in digits:
         file = Path(directory) / f"{name}.txt"
-        try:
-            with _text(file) as stream:
+        with _text(file) as stream:
+            try:
                 points = np.loadtxt(stream, delimiter=",", ndmin=2)
-        except ValueError as error:
-            raise DataError(f"{file} must hold lines 'x,y' of numbers: {error}") from None
+            except ValueError as error:
+                raise DataError(f"{file} must hold lines 'x,y' of numbers: {error}") from None
         if points.shape[1] != 2 or points.shape[0] == 0 or not np.isfinite(points).all():
             raise DataError(f"{file} must hold lines 'x,y'; got an array of shape {points.shape}")
         paths.append(resample(points[:, ::-1], n_steps, by=by))

@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from cvae_dmp._files import write_text
+from cvae_dmp._files import check_output, write_text
 from cvae_dmp.data import DIGITS, Dataset
 from cvae_dmp.dynamics import DMPConfig, via_point_distance
 from cvae_dmp.model import CVAEDMP, ModelConfig
@@ -393,10 +393,18 @@ def write_report(report: dict[str, Any], path: str | os.PathLike) -> tuple[Path,
     -------
     (Path, Path)
         The JSON and Markdown files, each written atomically.
+
+    Raises
+    ------
+    FileError
+        If either path is not a regular file (a FIFO, a device, a folder): nothing is
+        written.
     """
     base = Path(path)
     base.parent.mkdir(parents=True, exist_ok=True)
     json_path, md_path = base.with_suffix(".json"), base.with_suffix(".md")
+    for output in (json_path, md_path):  # neither is written where one cannot be
+        check_output(output)
     write_text(json_path, json.dumps(report, indent=2) + "\n")
     write_text(md_path, markdown(report))
     return json_path, md_path

@@ -931,11 +931,20 @@ def _demonstrations_of(content: dict[str, object] | None) -> Dataset | None:
     """The inverse of :func:`_demonstrations_content` (files before it have none)."""
     if content is None:
         return None
+    if not isinstance(content, dict):
+        raise TypeError(f"demonstrations is a {type(content).__name__}, not a dict")
+    arrays = {"trajectories": content["trajectories"], "labels": content["labels"]}
+    context = content["context"]
+    if not isinstance(context, dict):
+        raise TypeError(f"demonstrations context is a {type(context).__name__}, not a dict")
+    for name, value in {**arrays, **context}.items():
+        if not isinstance(value, torch.Tensor):
+            raise TypeError(f"demonstrations {name} is a {type(value).__name__}, not a tensor")
     return Dataset(
-        content["trajectories"].numpy(),
-        content["labels"].numpy(),
+        arrays["trajectories"].numpy(),
+        arrays["labels"].numpy(),
         tuple(content["task_names"]),
-        {k: v.numpy() for k, v in content["context"].items()},
+        {k: v.numpy() for k, v in context.items()},
     )
 
 
