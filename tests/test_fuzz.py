@@ -4,15 +4,26 @@
 
 from __future__ import annotations
 
+import argparse
+import contextlib
 import csv
 import functools
 import io
+import os
+import re
+import stat
+import tempfile
+import warnings
+import zipfile
+from pathlib import Path
 
 import numpy as np
 import pytest
 import torch
 from api_cases import ARGS, B, D, L, M, N, call, outputs
 from cvae_dmp import CVAEDMP, CvaeDmpError, DataError, Dataset, DMPConfig, rollout
+from cvae_dmp._options import MAX_SEED, Parser
+from cvae_dmp.cli import build_parser, main
 from cvae_dmp.model import ModelConfig
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
@@ -271,3 +282,195 @@ def test_generate(arguments) -> None:
     assert np.isfinite(result.positions).all()
     np.testing.assert_allclose(result.positions[:, 0], result.start, atol=1e-12)
     np.testing.assert_allclose(result.positions[:, -1], result.goal, atol=1e-9)
+
+
+# --- issue 25: the npz loader's members, the CLI's number and path options -------------------
+
+
+def _npz_bytes(arrays: dict[str, np.ndarray]) -> dict[str, bytes]:
+    """The ``.npy`` member of each array."""
+    members = {}
+    for name, array in arrays.items():
+        stream = io.BytesIO()
+        np.save(stream, array)
+        members[f"{name}.npy"] = stream.getvalue()
+    return members
+
+
+@st.composite
+def npz_members(draw) -> list[tuple[str, bytes]]:
+    """The members of a valid npz data set with context, one of them damaged: a flipped or
+    dropped byte, a header whose shape or dtype was rewritten, or a member stored twice."""
+    rng = np.random.default_rng(draw(st.integers(0, 2**16)))
+    arrays = {
+        "trajectories": rng.normal(size=(3, 4, 2)),
+        "labels": np.array([0, 1, 0]),
+        "task_names": np.array(["a", "b"]),
+        "context_goal": rng.normal(size=(3, 2)),
+    }
+    members = list(_npz_bytes(arrays).items())
+    index = draw(st.integers(0, len(members) - 1))
+    name, data = members[index]
+    how = draw(st.sampled_from(["flip", "cut", "shape", "dtype", "twice", "none"]))
+    if how == "flip":
+        at = draw(st.integers(0, len(data) - 1))
+        data = data[:at] + bytes([data[at] ^ (1 << draw(st.integers(0, 7)))]) + data[at + 1 :]
+    elif how == "cut":
+        data = data[: draw(st.integers(0, len(data) - 1))]
+    elif how == "shape":
+        shape = draw(st.sampled_from(["()", "(0,)", "(10000000000000,)", "(3, 4, 2, 1)", "(-1,)"]))
+        data = re.sub(rb"\(\d[\d, ]*\)", shape.encode(), data, count=1)
+    elif how == "dtype":
+        dtype = draw(st.sampled_from(["|O", "<U3", "|V8", "<c16", "|b1", ">f8", "<f2", "bogus"]))
+        data = re.sub(rb"'descr': '[^']*'", f"'descr': '{dtype}'".encode(), data, count=1)
+    members[index] = (name, data)
+    if how == "twice":
+        members.append((name, data))
+    return members
+
+
+@SETTINGS
+@given(members=npz_members())
+def test_npz_loader_members(tmp_path_factory, members) -> None:
+    path = tmp_path_factory.mktemp("members") / "d.npz"
+    with warnings.catch_warnings():  # zipfile warns of the duplicated names it writes
+        warnings.simplefilter("ignore", UserWarning)
+        with zipfile.ZipFile(path, "w") as archive:
+            for name, data in members:
+                archive.writestr(name, data)
+    _check_dataset(lambda: Dataset.from_npz(path))
+
+
+#: Numbers as text in every form, and text that is not a finite number.
+NUMBER_TEXT = st.one_of(
+    st.floats(-1e3, 1e3).map(repr),
+    st.floats(-1e3, 1e3).map(lambda x: f"{x:e}"),
+    st.floats(-1e3, 1e3).map(lambda x: f"{x:.2E}"),
+    st.integers(-(10**6), 10**6).map(str),
+    st.sampled_from(["nan", "-inf", "1e999", "-1e999", "", "abc", "-", "-e5", "1_0", "0x1"]),
+    st.sampled_from(["-.5", "-5.", "+1", "1" + "0" * 400, "-" + "9" * 5000]),
+)
+#: What an output option may name (created in the test's folder).
+OUTPUTS = ("new.npz", "new.csv", "sub/dir/new.npz", "x.txt", "fifo.npz", "link.npz", "dir.npz")
+#: What a model option may name.
+MODELS = ("model", "missing.pt", "dir.npz", "garbage.pt", "/dev/null", "data.npz")
+
+
+@functools.cache
+def _cli_folder() -> Path:
+    """A folder with a small model, a data file, garbage, a FIFO, a link to it, a folder."""
+    folder = Path(tempfile.mkdtemp(prefix="cvae_dmp_fuzz_"))
+    _tiny_model().save(folder / "model")
+    Dataset.builtin(digits=("1",), n_per_task=2).to_npz(folder / "data.npz")
+    (folder / "garbage.pt").write_bytes(b"PK\x03\x04" + bytes(range(256)))
+    os.mkfifo(folder / "fifo.npz")
+    (folder / "link.npz").symlink_to(folder / "fifo.npz")
+    (folder / "dir.npz").mkdir()
+    return folder
+
+
+@SETTINGS
+@given(
+    command=st.sampled_from(["generate", "finetune"]),
+    start=st.lists(NUMBER_TEXT, min_size=2, max_size=3),
+    goal=st.lists(NUMBER_TEXT, min_size=1, max_size=2),
+    n=st.one_of(st.integers(-2, 3).map(str), st.sampled_from(["1e3", "100001", "x"])),
+    model=st.sampled_from(MODELS),
+    out=st.sampled_from(OUTPUTS),
+)
+def test_cli_numbers_and_paths(command, start, goal, n, model, out) -> None:
+    folder = _cli_folder()
+    goal = goal if len(goal) == 2 else [*goal, "0.5"]
+    argv = [command, "1", "--model", str(folder / model), "--start", *start, "--goal", *goal]
+    argv += ["-n", n] if command == "generate" else ["--via", "0.5", "0.5"]
+    argv += ["--out", str(folder / out)]
+    stderr = io.StringIO()
+    with contextlib.redirect_stderr(stderr):
+        try:
+            code = main(argv)
+        except SystemExit as done:  # argparse: malformed options
+            code = done.code
+    event(f"exit {code}")
+    assert code in (0, 2), stderr.getvalue()
+    assert "internal error" not in stderr.getvalue()
+    assert stat.S_ISFIFO((folder / "fifo.npz").lstat().st_mode)
+    assert (folder / "link.npz").is_symlink() and (folder / "dir.npz").is_dir()
+    assert not list(folder.rglob("*.tmp"))
+    if code == 0:
+        written = Dataset.from_npz if out.endswith(".npz") else Dataset.from_csv
+        assert np.isfinite(written(folder / out).trajectories).all()
+
+
+def _integer_options() -> list[tuple[str, list[str], str]]:
+    """Every integer option of every command: (command, the arguments it needs, option)."""
+    base = {
+        "train": ["--out", "m.pt"],
+        "evaluate": [],
+        "demo": [],
+        "plot": ["--model", "m.pt", "--out", "f"],
+        "generate": [
+            "1",
+            "--model",
+            "m",
+            "--start",
+            "0",
+            "0",
+            "--goal",
+            "1",
+            "1",
+            "--out",
+            "g.npz",
+        ],
+        "robot": ["--env", "reach"],
+        "demos": ["--env", "reach", "--out", "d.npz"],
+    }
+    options = {
+        "train": ["--epochs", "--batch-size", "--max-steps", "--augment-per-demo",
+                  "--finetune-steps", "--seed"],
+        "evaluate": ["--goals", "--seed", "--epochs"],
+        "demo": ["--goals", "--seed"],
+        "plot": ["--seed"],
+        "generate": ["-n"],
+        "robot": ["--episodes", "--seed", "--model-seed", "--workers"],
+        "demos": ["--per-task", "--seed", "--steps", "--linger"],
+    }  # fmt: skip
+    return [(c, base[c], option) for c, names in options.items() for option in names]
+
+
+def _parse(command: str, argv: list[str]) -> argparse.Namespace:
+    """``argv`` parsed as ``cvae-dmp`` does (the robot commands by their own parser)."""
+    if command not in ("robot", "demos"):
+        return build_parser().parse_args([command, *argv])
+    from cvae_dmp.robot import cli as robot_cli
+
+    parser = Parser(prog="cvae-dmp")
+    commands = parser.add_subparsers(dest="command", required=True)
+    robot_cli.add_parser(commands)
+    robot_cli.add_demos_parser(commands)
+    return parser.parse_args([command, *argv])
+
+
+@SETTINGS
+@given(
+    case=st.sampled_from(_integer_options()),
+    text=st.one_of(
+        st.integers(-(2**70), 2**70).map(str),
+        st.integers(-3, 3).map(str),
+        NUMBER_TEXT,
+    ),
+)
+def test_integer_options_are_bounded_while_parsing(case, text) -> None:
+    command, argv, option = case
+    if command in ("robot", "demos"):
+        pytest.importorskip("gymnasium")
+    stderr = io.StringIO()
+    with contextlib.redirect_stderr(stderr):
+        try:
+            args = _parse(command, [*argv, option, text])
+        except SystemExit as done:
+            assert done.code == 2 and f"argument {option}" in stderr.getvalue()
+            event("refused")
+            return
+    event("parsed")
+    value = getattr(args, option.lstrip("-").replace("-", "_"))
+    assert isinstance(value, int) and 0 <= value <= MAX_SEED

@@ -684,12 +684,18 @@ def _npz_member(archive: zipfile.ZipFile, info: zipfile.ZipInfo, name: str) -> n
     key = info.filename.removesuffix(".npy")
     with archive.open(info) as member:
         version = np.lib.format.read_magic(member)
-        if version == (1, 0):
-            shape, fortran, dtype = np.lib.format.read_array_header_1_0(member)
-        elif version == (2, 0):
-            shape, fortran, dtype = np.lib.format.read_array_header_2_0(member)
-        else:
+        readers = {
+            (1, 0): np.lib.format.read_array_header_1_0,
+            (2, 0): np.lib.format.read_array_header_2_0,
+        }
+        if version not in readers:
             raise DataError(f"{name}: the array {key!r} has the unsupported .npy version {version}")
+        try:
+            shape, fortran, dtype = readers[version](member)
+        except Exception as error:  # numpy's header parser raises many types (TokenError, ...)
+            raise DataError(
+                f"{name}: the array {key!r} has a damaged .npy header ({type(error).__name__})"
+            ) from None
         if dtype.hasobject:
             raise DataError(
                 f"{name}: the array {key!r} holds Python objects (dtype {dtype}), which are "
