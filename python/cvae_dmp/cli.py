@@ -3,7 +3,10 @@
 Bad input (an unknown task, wrong dimensions, NaN demonstrations, an empty data set, a
 via-point out of reach, a missing or broken file, an output that cannot be written, a
 missing optional extra) ends with exit code 2 and one line on stderr naming the problem,
-checked before any long work; ``cvae-dmp --debug ...`` shows the traceback instead.
+checked before any long work; ``cvae-dmp --debug ...`` shows the traceback instead. Options
+are checked while parsing (counts and seeds in their range, finite numbers in every form,
+``-5e-1`` included); an output that is not a regular file (a FIFO, a device, a folder) is
+refused, never replaced. Ctrl-C prints one line and exits with 130, leaving no partial file.
 """
 
 from __future__ import annotations
