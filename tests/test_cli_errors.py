@@ -203,17 +203,9 @@ def test_model_files(capsys, tmp_path, model_file) -> None:
         tmp_path / "big.pt", {k: v for k, v in content.items() if k not in ("format", "version")}
     )
     _fails(capsys, "generate", "1", "--model", str(tmp_path / "big.pt"), *args, match="n_steps")
-    _fails(
-        capsys,
-        "generate",
-        "1",
-        "--model",
-        model_file,
-        "-n",
-        "1000000000",
-        *args,
-        match="n: at most",
-    )
+    with pytest.raises(SystemExit) as refused:  # -n is bounded while parsing
+        main(["generate", "1", "--model", model_file, "-n", "1000000000", *args])
+    assert refused.value.code == 2 and "argument -n" in capsys.readouterr().err
     _fails(capsys, "generate", "9", "--model", model_file, *args, match="unknown task '9'")
 
 
