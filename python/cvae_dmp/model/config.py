@@ -7,9 +7,9 @@ import operator
 from dataclasses import asdict, dataclass, fields
 from typing import Any
 
-from cvae_dmp.errors import ArgumentTypeError, ConfigError
+from cvae_dmp.errors import ArgumentTypeError, ConfigError, shown
 
-__all__ = ["FORCE_NORMALISATIONS", "MAX_FINETUNE_STEPS", "ModelConfig"]
+__all__ = ["FORCE_NORMALISATIONS", "INTEGER_FIELDS", "MAX_FINETUNE_STEPS", "ModelConfig"]
 
 #: The ways :attr:`ModelConfig.normalise_force` standardises the decoder's target.
 FORCE_NORMALISATIONS = ("global", "task")
@@ -18,7 +18,7 @@ FORCE_NORMALISATIONS = ("global", "task")
 MAX_FINETUNE_STEPS = 10**6
 
 #: Integer fields and their ranges (upper bounds keep the network and the training finite).
-_INTEGERS = {
+INTEGER_FIELDS = {
     "latent_dim": (1, 4096),
     "encoder_hidden": (1, 65536),
     "epochs": (1, 10**6),
@@ -46,25 +46,29 @@ _REALS = {
 
 def _integer(name: str, value: object, bounds: tuple[int, int]) -> int:
     if isinstance(value, bool):
-        raise ArgumentTypeError(f"ModelConfig.{name} must be an integer, got {value!r}")
+        raise ArgumentTypeError(f"ModelConfig.{name} must be an integer, got {shown(value)}")
     try:
         value = operator.index(value)
     except TypeError:
-        raise ArgumentTypeError(f"ModelConfig.{name} must be an integer, got {value!r}") from None
+        raise ArgumentTypeError(
+            f"ModelConfig.{name} must be an integer, got {shown(value)}"
+        ) from None
     low, high = bounds
     if not low <= value <= high:
-        raise ConfigError(f"ModelConfig.{name} must be in [{low}, {high}], got {value}")
+        raise ConfigError(
+            f"ModelConfig.{name} must be in [{low}, {shown(high)}], got {shown(value)}"
+        )
     return value
 
 
 def _real(name: str, value: object) -> float:
     if isinstance(value, (bool, str, bytes)):
-        raise ArgumentTypeError(f"ModelConfig.{name} must be a real number, got {value!r}")
+        raise ArgumentTypeError(f"ModelConfig.{name} must be a real number, got {shown(value)}")
     try:
         return float(value)
     except (TypeError, ValueError, OverflowError):
         raise ArgumentTypeError(
-            f"ModelConfig.{name} must be a real number, got {value!r}"
+            f"ModelConfig.{name} must be a real number, got {shown(value)}"
         ) from None
 
 
@@ -192,7 +196,7 @@ class ModelConfig:
     seed: int = 0
 
     def __post_init__(self) -> None:
-        for name, bounds in _INTEGERS.items():
+        for name, bounds in INTEGER_FIELDS.items():
             object.__setattr__(self, name, _integer(name, getattr(self, name), bounds))
         for name, (length, bounds) in _WIDTHS.items():
             widths = self._sequence(name)
@@ -209,7 +213,7 @@ class ModelConfig:
                 wanted = f"{'>' if open_low else '>='} {low}" + (
                     f" and <= {high}" if high < math.inf else ", finite"
                 )
-                raise ConfigError(f"ModelConfig.{name} must be {wanted}, got {value}")
+                raise ConfigError(f"ModelConfig.{name} must be {wanted}, got {shown(value)}")
             object.__setattr__(self, name, value)
         weights = tuple(_real("finetune_weights", w) for w in self._sequence("finetune_weights"))
         if len(weights) != 3 or not all(math.isfinite(w) and w >= 0 for w in weights):
