@@ -38,6 +38,7 @@ from typing import Any
 import numpy as np
 from tqdm.auto import tqdm
 
+from cvae_dmp._files import write_atomically
 from cvae_dmp.data import Dataset
 from cvae_dmp.dynamics import DMPConfig
 from cvae_dmp.model import CVAEDMP, ModelConfig
@@ -655,5 +656,5 @@ def paths_figure(
     axes[1, 0].set_ylabel("height (m)", fontsize=8)
     figure.suptitle(f"{title}: executed end-effector paths", fontsize=10)
     figure.tight_layout()
-    figure.savefig(path)
+    write_atomically(path, lambda stream: figure.savefig(stream, format="png"))
     plt.close(figure)
