@@ -89,7 +89,9 @@ def _run(
     specs: dict | None = None,
 ) -> dict[str, Any]:
     """Record, train and run on every task of the group; the result with its timings."""
-    model, timing = timed_training(args.env, per_task, progress=True, specs=specs)
+    model, timing = timed_training(
+        args.env, per_task, progress=True, specs=specs, workers=args.workers
+    )
     options = {"model": model, "progress": True, "specs": specs, "workers": args.workers}
     methods = METHODS if ablations else ("model",)
     results = run_group(args.env, methods, args.episodes, args.seed, render_dir=figures, **options)

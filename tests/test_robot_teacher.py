@@ -260,3 +260,14 @@ def test_demos_cli_one_line_errors_write_nothing(tmp_path, capsys):
     assert len(lines) == 4 and "bogus" in lines[0] and "repeat a task" in lines[1]
     assert "linger" in lines[3]
     assert not list(tmp_path.iterdir())
+
+
+def test_recording_in_worker_processes_gives_the_serial_data():
+    serial = record_many(["reach", "pick_place"], 2, seed=5000, n_steps=30)
+    spread = record_many(["reach", "pick_place"], 2, seed=5000, n_steps=30, workers=2)
+    np.testing.assert_array_equal(spread.trajectories, serial.trajectories)
+    np.testing.assert_array_equal(spread.labels, serial.labels)
+    assert spread.task_names == serial.task_names
+    assert spread.context.keys() == serial.context.keys()
+    for name, values in serial.context.items():
+        np.testing.assert_array_equal(spread.context[name], values)

@@ -27,6 +27,7 @@ from tqdm.auto import tqdm
 
 from cvae_dmp.data import Dataset, resample
 from cvae_dmp.robot.adapters import Adapter, environments, resolve
+from cvae_dmp.robot.episodes import Players
 from cvae_dmp.robot.teacher import Policy
 
 __all__ = [
@@ -289,6 +290,7 @@ def record_many(
     policy: Callable[[str], Policy] | None = None,
     progress: bool = False,
     linger: int = LINGER,
+    workers: int | None = 1,
 ) -> Dataset:
     """Demonstrations of several environments in one data set, one task per environment.
 
@@ -300,6 +302,10 @@ def record_many(
         ``seed``.
     per_task, seed, n_steps, policy, progress, linger
         As for :func:`record`.
+    workers : int, optional
+        Record the environments in this many processes (:class:`~cvae_dmp.robot.episodes.
+        Players`; None: the cores), with the data of a serial run; a ``policy`` given is
+        run here, serially.
 
     Returns
     -------
@@ -318,7 +324,15 @@ def record_many(
     tasks = [resolve(name)[1] for name in env_names]
     if len(set(tasks)) != len(tasks):
         raise ValueError(f"env_names: {list(env_names)} repeat a task ({tasks})")
-    parts = [record(name, per_task, seed, n_steps, policy, progress, linger) for name in env_names]
+    if policy is not None:
+        parts = [
+            record(name, per_task, seed, n_steps, policy, progress, linger) for name in env_names
+        ]
+    else:
+        jobs = [(name, per_task, seed, n_steps, None, False, linger) for name in env_names]
+        with Players(workers) as players:
+            ready = players.each(record, jobs)
+            parts = list(tqdm(ready, total=len(jobs), desc="demos", disable=not progress))
     shared = [name for name in parts[0].context if all(name in part.context for part in parts)]
     return Dataset(
         np.concatenate([part.trajectories for part in parts]),

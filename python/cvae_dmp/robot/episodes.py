@@ -192,8 +192,8 @@ class Players:
             yield items[begin : begin + size]
 
     def _map(
-        self, function: Callable[..., list], chunks: list[tuple], away: Sequence[bool] = ()
-    ) -> Iterator[list]:
+        self, function: Callable[..., Any], chunks: list[tuple], away: Sequence[bool] = ()
+    ) -> Iterator[Any]:
         """``function(*chunk)`` of each chunk, in order: here (one worker), or in the worker
         processes; the chunks marked in ``away`` in a worker process always."""
         away = list(away) or [False] * len(chunks)
@@ -204,6 +204,12 @@ class Players:
         ]
         for chunk, future in zip(chunks, futures, strict=True):
             yield function(*chunk) if future is None else future.result()
+
+    def each(self, function: Callable[..., Any], arguments: Sequence[tuple]) -> Iterator[Any]:
+        """``function(*args)`` for each ``args`` of ``arguments``, in their order, each call a
+        job of its own (in the worker processes where there are several: ``function`` and its
+        arguments must then pickle); yielded as they are ready, in order."""
+        yield from self._map(function, list(arguments))
 
     def scenes(
         self, adapter: Adapter, task: str, seed: int, episodes: int

@@ -128,6 +128,7 @@ def train_skills(
     progress: bool = False,
     context: Sequence[str] = (),
     specs: Specs | None = None,
+    workers: int | None = 1,
 ) -> CVAEDMP:
     """Record a family's demonstrations and train one CVAE-DMP on all their strokes.
 
@@ -151,6 +152,9 @@ def train_skills(
         The specs whose events cut the strokes (the hand-written
         :data:`~cvae_dmp.robot.tasks.SPECS`, say); by default each task's outline is found
         in its demonstrations (:func:`~cvae_dmp.robot.outline.infer_specs`).
+    workers : int, optional
+        Processes that record the demonstrations (:func:`~cvae_dmp.robot.demos.record_many`;
+        None: the cores).
 
     Returns
     -------
@@ -159,7 +163,7 @@ def train_skills(
         it.
     """
     fit = {"model_seed": model_seed, "scaling": scaling, "context": context}
-    return timed_training(family, per_task, seed, progress, specs, **fit)[0]
+    return timed_training(family, per_task, seed, progress, specs, workers, **fit)[0]
 
 
 def timed_training(
@@ -168,13 +172,14 @@ def timed_training(
     seed: int = DEMO_SEED,
     progress: bool = False,
     specs: Specs | None = None,
+    workers: int | None = 1,
     **fit: Any,
 ) -> tuple[CVAEDMP, dict[str, float]]:
     """:func:`train_skills`, with what it recorded and how long each part took.
 
     Parameters
     ----------
-    family, per_task, seed, progress, specs
+    family, per_task, seed, progress, specs, workers
         As for :func:`train_skills`.
     **fit
         ``model_seed``, ``scaling``, ``context``: as for :func:`train_skills`.
@@ -190,7 +195,7 @@ def timed_training(
     if family not in FAMILY_ENVS:
         raise ValueError(f"family: expected one of {list(FAMILY_ENVS)}, got {family!r}")
     begin = time.perf_counter()
-    demos = record_many(FAMILY_ENVS[family], per_task, seed, progress=progress)
+    demos = record_many(FAMILY_ENVS[family], per_task, seed, progress=progress, workers=workers)
     strokes = split_strokes(demos, infer_specs(demos) if specs is None else specs)
     record_s = time.perf_counter() - begin
     begin = time.perf_counter()
@@ -282,7 +287,12 @@ def run_methods(
     _check_run(adapter, task, methods, episodes, seed, render_dir)
     if model is None and _needs_model(methods):
         model = train_skills(
-            family_of(env), model_seed=model_seed, progress=progress, context=context, specs=specs
+            family_of(env),
+            model_seed=model_seed,
+            progress=progress,
+            context=context,
+            specs=specs,
+            workers=workers,
         )
     spec = _spec(model, task, specs) if _needs_model(methods) else None
     with Players(workers) as players:
@@ -425,7 +435,12 @@ def run_group(
     if _needs_model(methods):
         if model is None:
             model = train_skills(
-                group, model_seed=model_seed, progress=progress, context=context, specs=specs
+                group,
+                model_seed=model_seed,
+                progress=progress,
+                context=context,
+                specs=specs,
+                workers=workers,
             )
         task_specs = {task: _spec(model, task, specs) for task in chosen}
     begin = time.perf_counter()
