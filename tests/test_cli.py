@@ -6,6 +6,7 @@ import json
 
 import numpy as np
 import pytest
+import torch
 from cvae_dmp import Dataset
 from cvae_dmp.cli import build_parser, main
 from cvae_dmp.evaluation.figures import FIGURES
@@ -30,6 +31,18 @@ def test_subcommands() -> None:
     parser = build_parser()
     commands = parser._subparsers._group_actions[0].choices
     assert {"train", "generate", "finetune", "evaluate", "plot", "demo"} <= set(commands)
+
+
+def test_train_normalises_the_forces_as_asked(model_file, tmp_path) -> None:
+    from cvae_dmp import CVAEDMP
+
+    assert CVAEDMP.load(model_file).config.normalise_force == "global"
+    path = tmp_path / "task.pt"
+    argv = ["train", "--tasks", "1", "2", *TINY, "--normalise-force", "task", "--out", str(path)]
+    assert main(argv) == 0
+    model = CVAEDMP.load(path)
+    assert model.config.normalise_force == "task"
+    assert not torch.equal(model.force_mean[0], model.force_mean[1])
 
 
 def test_generate_writes_loadable_trajectories(model_file, tmp_path, capsys) -> None:

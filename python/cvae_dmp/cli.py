@@ -32,7 +32,7 @@ from cvae_dmp.evaluation import BASELINES, evaluate, make_baselines, task_names,
 from cvae_dmp.evaluation.figures import write_figures
 from cvae_dmp.evaluation.protocol import markdown
 from cvae_dmp.model import CVAEDMP, ModelConfig, Trajectories
-from cvae_dmp.model.config import INTEGER_FIELDS
+from cvae_dmp.model.config import FORCE_NORMALISATIONS, INTEGER_FIELDS
 
 __all__ = ["FORMATS", "PAPER_TASKS", "build_parser", "load_dataset", "main", "table"]
 
@@ -185,7 +185,14 @@ def _config(args: argparse.Namespace) -> ModelConfig:
     """The default ModelConfig with the ``--epochs`` ... options that were given."""
     changes = {
         name: getattr(args, name)
-        for name in ("epochs", "batch_size", "max_steps", "augment_per_demo", "finetune_steps")
+        for name in (
+            "epochs",
+            "batch_size",
+            "max_steps",
+            "augment_per_demo",
+            "finetune_steps",
+            "normalise_force",
+        )
         if getattr(args, name) is not None
     }
     return replace(ModelConfig(), seed=args.seed, context=tuple(args.context), **changes)
@@ -389,6 +396,12 @@ def _model_arguments(sub: argparse.ArgumentParser) -> None:
         default=[],
         metavar="ENTRY",
         help="condition on these context entries of the data (.npz) besides the task",
+    )
+    sub.add_argument(
+        "--normalise-force",
+        choices=FORCE_NORMALISATIONS,
+        help="standardise the forces over all tasks (global, the default) or per task "
+        "(task: robot strokes of many tasks)",
     )
     sub.add_argument("--seed", type=seed, default=0)
 

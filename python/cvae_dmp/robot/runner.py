@@ -107,6 +107,8 @@ FAMILY_ENVS = {
 #: training also stops after ModelConfig's 40 epochs over the strokes and their 25
 #: augmentations each, which comes first for small sets: ours and panda-gym's 60 strokes run
 #: the 1000 steps, the wall's 30 run 520, MT10's 220 run 3600 of their 4000.
+#: ``normalise_force``: each stroke task's forces standardised by its own mean and spread
+#: (``ModelConfig.normalise_force``; docs/metaworld.md, "The model's fit").
 SKILL_TRAINING = {"batch_size": 64, "steps_per_6_tasks": 1000, "normalise_force": "task"}
 
 
@@ -210,6 +212,7 @@ def fit_skills(
     scaling: str = "upright",
     progress: bool = False,
     context: Sequence[str] = (),
+    normalise_force: str = SKILL_TRAINING["normalise_force"],
 ) -> CVAEDMP:
     """One CVAE-DMP trained on the strokes of :func:`~cvae_dmp.robot.skills.split_strokes`.
 
@@ -219,6 +222,8 @@ def fit_skills(
         Trajectories (B, L, 4), a task per stroke, with their context.
     model_seed, scaling, progress, context
         As for :func:`train_skills`.
+    normalise_force : {"task", "global"}
+        ``ModelConfig.normalise_force`` (:data:`SKILL_TRAINING`'s by default).
 
     Returns
     -------
@@ -233,7 +238,7 @@ def fit_skills(
         batch_size=SKILL_TRAINING["batch_size"],
         max_steps=steps,
         context=tuple(context),
-        normalise_force=SKILL_TRAINING["normalise_force"],
+        normalise_force=normalise_force,
     )
     return CVAEDMP(config, dmp=dmp).fit(strokes, progress=progress)
 
