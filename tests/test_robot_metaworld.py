@@ -198,7 +198,6 @@ def test_run_group_and_cli_reject_bad_tasks_before_any_episode(model, tmp_path, 
         (["--env", "mt10", "--tasks", "window-open-v3"], "window-open-v3"),
         (["--env", "mt50", "--group", "hardest"], "--group"),
         (["--env", "mt10", "--group", "hard"], "--group"),
-        (["--env", "mt50", "--workers", "0"], "--workers"),
         (["--env", "mt50", "--tasks", "push-v3", "--group", "easy"], "easy"),
         (["--env", "mt51"], "mt50"),
     ):
@@ -207,3 +206,9 @@ def test_run_group_and_cli_reject_bad_tasks_before_any_episode(model, tmp_path, 
         err = capsys.readouterr().err.strip()
         assert len(err.splitlines()) == 1 and named in err, err
         assert not out.exists()
+    # A malformed option exits through argparse, while parsing (also with 2).
+    with pytest.raises(SystemExit) as exited:
+        main(["robot", "--env", "mt50", "--workers", "0", "--json", str(out)])
+    assert exited.value.code == 2
+    assert "--workers: expected an integer in [1, " in capsys.readouterr().err
+    assert not out.exists()

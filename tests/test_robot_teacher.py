@@ -255,10 +255,13 @@ def test_demos_cli_one_line_errors_write_nothing(tmp_path, capsys):
     assert main(["demos", "--env", "bogus", "--out", str(out)]) == 2
     assert main(["demos", "--env", "push", "--env", "panda-push", "--out", str(out)]) == 2
     assert main(["demos", "--env", "push", "--out", str(tmp_path / "demos.csv")]) == 2
-    assert main(["demos", "--env", "push", "--linger", "-1", "--out", str(out)]) == 2
     lines = capsys.readouterr().err.strip().splitlines()
-    assert len(lines) == 4 and "bogus" in lines[0] and "repeat a task" in lines[1]
-    assert "linger" in lines[3]
+    assert len(lines) == 3 and "bogus" in lines[0] and "repeat a task" in lines[1]
+    # A malformed option exits through argparse, while parsing (also with 2).
+    with pytest.raises(SystemExit) as exited:
+        main(["demos", "--env", "push", "--linger", "-1", "--out", str(out)])
+    assert exited.value.code == 2
+    assert "--linger: expected an integer in [0, " in capsys.readouterr().err
     assert not list(tmp_path.iterdir())
 
 
