@@ -529,6 +529,9 @@ def test_ctrl_c_is_one_line_and_exit_130(tmp_path) -> None:
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
+        # A job started with & by a non-interactive shell ignores SIGINT, and so would the
+        # child (Python keeps an inherited SIG_IGN): the default, as a terminal gives it.
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
     )  # fmt: skip
     try:
         assert child.stdout.readline().strip() == "training"
