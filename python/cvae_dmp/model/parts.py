@@ -58,12 +58,12 @@ def force_statistics(
     if how == "global":
         mean, spread = (v.expand(n_tasks, -1, -1) for v in (force.mean(0), force.std(0)))
     else:
-        mean = torch.stack([force[labels == k].mean(0) for k in range(n_tasks)])
-        square = (force - mean[labels]).square().mean(1)
-        counts = torch.bincount(labels, minlength=n_tasks)[:, None]
-        per_dim = torch.zeros(n_tasks, force.shape[2], dtype=force.dtype)
-        per_dim = per_dim.index_add(0, labels, square) / counts
-        spread = per_dim.sqrt()[:, None].expand_as(mean)
+        tasks = [force[labels == k] for k in range(n_tasks)]
+        mean = torch.stack([f.mean(0) for f in tasks])
+        per_dim = torch.stack(
+            [(f - m).square().mean((0, 1)).sqrt() for f, m in zip(tasks, mean, strict=True)]
+        )
+        spread = per_dim[:, None].expand_as(mean)
     floor = 1e-6 * float(spread.max()) + 1e-12
     return mean.float().contiguous(), torch.clamp(spread, min=floor).float().contiguous()
 
