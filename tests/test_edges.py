@@ -544,6 +544,40 @@ def test_ctrl_c_is_one_line_and_exit_130(tmp_path) -> None:
     assert list(tmp_path.iterdir()) == []  # no model, no temporary file
 
 
+#: ``python -m cvae_dmp`` whose import of torch says "importing" and waits for the signal.
+INTERRUPTED_IMPORT = textwrap.dedent(
+    """
+    import importlib.abc, runpy, sys, time
+    class Slow(importlib.abc.MetaPathFinder):
+        def find_spec(self, name, path, target=None):
+            if name == "torch":
+                print("importing", flush=True)
+                time.sleep(60)
+    sys.meta_path.insert(0, Slow())
+    sys.argv = ["cvae-dmp", *sys.argv[1:]]
+    runpy.run_module("cvae_dmp", run_name="__main__")
+    """
+)
+
+
+def test_ctrl_c_while_importing_is_one_line_and_exit_130() -> None:
+    child = subprocess.Popen(
+        [sys.executable, "-c", INTERRUPTED_IMPORT, "train", "--out", "never.pt"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
+    try:
+        assert child.stdout.readline().strip() == "importing"
+        child.send_signal(signal.SIGINT)
+        _, err = child.communicate(timeout=HANG)
+    finally:
+        child.kill()
+    assert child.returncode == 130, err
+    assert err.strip().splitlines() == ["cvae-dmp: interrupted"]
+
+
 # --- 6. negative numbers in every form ---------------------------------------------------------
 
 

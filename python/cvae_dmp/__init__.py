@@ -5,33 +5,66 @@ The dynamical system (``docs/dynamics.md``) runs in the Rust extension ``cvae_dm
 this package is its public face.
 """
 
-from cvae_dmp.data import Dataset
-from cvae_dmp.dynamics import (
-    DMPConfig,
-    fit_weights,
-    forcing,
-    inverse_dynamics,
-    rollout,
-    step,
-    via_point_distance,
-)
-from cvae_dmp.errors import (
-    ArgumentTypeError,
-    ConfigError,
-    CvaeDmpError,
-    DataError,
-    FileError,
-    ModelFileError,
-    NonFiniteError,
-    NonFiniteResultError,
-    OutOfRangeError,
-    ShapeError,
-    SingularError,
-    UnknownTaskError,
-)
-from cvae_dmp.model import CVAEDMP
+from __future__ import annotations
+
+import importlib
+from typing import TYPE_CHECKING
+
+if TYPE_CHECKING:
+    from cvae_dmp.data import Dataset
+    from cvae_dmp.dynamics import (
+        DMPConfig,
+        fit_weights,
+        forcing,
+        inverse_dynamics,
+        rollout,
+        step,
+        via_point_distance,
+    )
+    from cvae_dmp.errors import (
+        ArgumentTypeError,
+        ConfigError,
+        CvaeDmpError,
+        DataError,
+        FileError,
+        ModelFileError,
+        NonFiniteError,
+        NonFiniteResultError,
+        OutOfRangeError,
+        ShapeError,
+        SingularError,
+        UnknownTaskError,
+    )
+    from cvae_dmp.model import CVAEDMP
 
 __version__ = "0.1.0"
+
+#: The public names of each module, imported on first use: ``import cvae_dmp`` imports
+#: nothing (the command line handles Ctrl-C from its first import of numpy and torch on).
+_MODULES = {
+    "cvae_dmp.data": ["Dataset"],
+    "cvae_dmp.dynamics": ["DMPConfig", "fit_weights", "forcing", "inverse_dynamics", "rollout",
+                          "step", "via_point_distance"],
+    "cvae_dmp.errors": ["ArgumentTypeError", "ConfigError", "CvaeDmpError", "DataError",
+                        "FileError", "ModelFileError", "NonFiniteError", "NonFiniteResultError",
+                        "OutOfRangeError", "ShapeError", "SingularError", "UnknownTaskError"],
+    "cvae_dmp.model": ["CVAEDMP"],
+}  # fmt: skip
+_LAZY = {name: module for module, names in _MODULES.items() for name in names}
+
+
+def __getattr__(name: str) -> object:
+    """The public name ``name``, imported from its module on first use."""
+    if name not in _LAZY:
+        raise AttributeError(f"module 'cvae_dmp' has no attribute {name!r}")
+    value = getattr(importlib.import_module(_LAZY[name]), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))
+
 
 __all__ = [
     "CVAEDMP",
