@@ -21,7 +21,7 @@ from cvae_dmp.robot.adapters import (
     expand,
     resolve,
 )
-from cvae_dmp.robot.adapters.metaworld import GAIN
+from cvae_dmp.robot.adapters.metaworld import MOCAP_STEP
 from cvae_dmp.robot.demos import record_many
 from cvae_dmp.robot.outline import infer_specs
 from cvae_dmp.robot.runner import DEMO_SEED, FAMILY_ENVS, run_group, run_methods
@@ -68,7 +68,7 @@ def test_read_action_round_trip_and_the_benchmarks_variations(task):
         env = environment()
         obs, _ = adapter.reset(env, task, 5, 3)
         entries = adapter.read(obs)
-        for key, size in {**ENTRIES, "object2": 3}.items():
+        for key, size in {**ENTRIES, "object2": 3, "setpoint": 3}.items():
             assert entries[key].shape == (size,) and entries[key].dtype == np.float64
         np.testing.assert_array_equal(entries["ee"], obs[0:3])
         np.testing.assert_array_equal(entries["object"], obs[4:7])
@@ -82,17 +82,24 @@ def test_read_action_round_trip_and_the_benchmarks_variations(task):
         reference.close()
         assert environment() is env  # one environment serves a task's episodes
         move = np.array([0.5, -0.25, 1.0])
-        action = adapter.action(entries, entries["ee"] + move / GAIN, 1.0)
+        action = adapter.action(entries, entries["setpoint"] + move * MOCAP_STEP, 1.0)
         np.testing.assert_allclose(action, [*move, 1.0], atol=1e-6)
-        far = adapter.action(entries, entries["ee"] + np.array([1.0, -1.0, 0.0]), 0.0)
+        far = adapter.action(entries, entries["setpoint"] + np.array([1.0, -1.0, 0.0]), 0.0)
         np.testing.assert_array_equal(far, np.float32([1.0, -1.0, 0.0, -1.0]))
         assert adapter.action(entries, entries["ee"], 0.8)[3] == np.float32(0.6)  # an effort
+        assert env.unwrapped.action_scale == MOCAP_STEP
+        offset = env.unwrapped.data.mocap_pos[0] - entries["setpoint"]
         target, up, errors = entries["ee"] + [0.0, 0.0, 0.05], entries, []
-        for _ in range(30):
+        for tick in range(30):
             up = adapter.read(env.step(adapter.action(up, target, 0.0))[0])
+            # the setpoint is MuJoCo's mocap, less its offset at the reset
+            np.testing.assert_allclose(up["setpoint"] + offset, env.unwrapped.data.mocap_pos[0],
+                                       atol=1e-6)  # fmt: skip
+            if tick >= 4:  # 5 cm at 1 cm per tick
+                np.testing.assert_allclose(up["setpoint"], target, atol=1e-6)
             errors.append(np.linalg.norm(up["ee"] - target))
-        # the hand reaches the target, then rings about it (the mocap lags at gain 50)
-        assert min(errors[:10]) < 0.01 and max(errors[10:]) < 0.025
+        # the hand follows its setpoint without ringing about it
+        assert max(errors[10:]) < 0.01 and errors[-1] < errors[10]
         again = adapter.read(adapter.reset(env, task, 5, 3)[0])
         other = adapter.read(adapter.reset(env, task, 5, 4)[0])
         with pytest.raises(ValueError, match="50 variations"):

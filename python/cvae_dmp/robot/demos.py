@@ -27,6 +27,7 @@ from tqdm.auto import tqdm
 
 from cvae_dmp.data import Dataset, resample
 from cvae_dmp.robot.adapters import Adapter, environments, resolve
+from cvae_dmp.robot.adapters.base import commanded
 from cvae_dmp.robot.episodes import Players
 from cvae_dmp.robot.teacher import Policy
 
@@ -156,7 +157,7 @@ def run_episode(
     obs, info = adapter.reset(env, task, seed, index)
     entries = adapter.read(obs)
     context = {name: entries[name] for name in adapter.anchors}
-    positions, grips = [entries["ee"]], []
+    positions, grips = [commanded(entries)], []
     movers = {name: [entries[name]] for name in adapter.movers}
     limit = adapter.max_steps(task)
     since = 0 if adapter.success(info) else None  # ticks since the first success

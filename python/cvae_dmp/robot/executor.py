@@ -17,7 +17,9 @@ not leave the hand beside it. The hand is sent to the DMP position, and the grip
 is the DMP's grip dimension, clipped to [0, 1], as the demonstrators commanded it (the
 adapter turns it into the environment's action: open or closed for ours and panda-gym,
 Meta-World's effort). The phase waits while the arm lags behind the DMP by more than
-:attr:`Executor.lag`, at most :attr:`Executor.patience` ticks in a row. A stroke played to
+:attr:`Executor.lag` (the hand, or its setpoint where the adapter reads one: a mocap hand
+trails its setpoint as the demonstrations' did), at most :attr:`Executor.patience` ticks in
+a row. A stroke played to
 its end hands its state on to the next; after the last the hand holds the (moving) goal.
 Where the adapter declares its arm's :class:`~cvae_dmp.robot.workspace.Workspace`, the
 hand's targets (and the DMP goal) are kept within it and its strokes no faster than its
@@ -31,6 +33,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from cvae_dmp.dynamics import DMPConfig, inverse_dynamics, step
+from cvae_dmp.robot.adapters.base import commanded
 from cvae_dmp.robot.skills import Entries, Skill, scene_frame, top_speed
 from cvae_dmp.robot.workspace import Workspace
 
@@ -53,7 +56,8 @@ class Executor:
         every waypoint in order by default. A stroke that spans several waypoints takes
         their ticks together.
     lag : float
-        The phase waits while the hand is farther than this from the DMP position (m).
+        The phase waits while the hand (its setpoint where the entries have one) is farther
+        than this from the DMP position (m).
         Chosen on tuning seeds 1000-1199 over both table-top families and Meta-World's
         MT10 (variations 50000-50019): 0.01 / 0.015 / 0.02 gave push (ours) 98% / 96.5% /
         87%, reach (ours) 98.8% / 99.5% / 98.8%, peg-insert-side 30% / 100% / 100%
@@ -187,7 +191,7 @@ class Executor:
         self._follow(entries, waypoint)
         goal = self.skill.goal(waypoint, entries, self.frame) + self.offsets[self.stroke]
         goal[:3] = self._reachable(goal[:3])
-        gap = np.linalg.norm(ee - self._reachable(self.y[:3]))
+        gap = np.linalg.norm(commanded(entries) - self._reachable(self.y[:3]))
         lagging = gap > self.lag and self.waited < self.patience
         self.waited = self.waited + 1 if lagging else 0
         if not self.done and not lagging:

@@ -126,7 +126,7 @@ def train_skills(
     per_task: int = 10,
     seed: int = DEMO_SEED,
     model_seed: int = 0,
-    scaling: str = "upright",
+    scaling: str | None = None,
     progress: bool = False,
     context: Sequence[str] = (),
     specs: Specs | None = None,
@@ -143,8 +143,10 @@ def train_skills(
         Seed of the first demonstration episode.
     model_seed : int
         Seed of the model (:class:`~cvae_dmp.model.ModelConfig`).
-    scaling : str
-        The frame of the strokes (``"upright"``: heights kept; ``"similarity"``: 3-D).
+    scaling : str, optional
+        The frame of the strokes (``"upright"``: heights kept; ``"similarity"``: 3-D;
+        ``"none"``: world axes); by default the family's
+        (:attr:`~cvae_dmp.robot.adapters.Adapter.scaling`).
     progress : bool
     context : sequence of str
         Scene entries of the demonstrations' context (``"object"``, ``"goal"``: at reset)
@@ -196,6 +198,8 @@ def timed_training(
     """
     if family not in FAMILY_ENVS:
         raise ValueError(f"family: expected one of {list(FAMILY_ENVS)}, got {family!r}")
+    if fit.get("scaling") is None:
+        fit["scaling"] = resolve(FAMILY_ENVS[family][0])[0].scaling
     begin = time.perf_counter()
     demos = record_many(FAMILY_ENVS[family], per_task, seed, progress=progress, workers=workers)
     strokes = split_strokes(demos, infer_specs(demos) if specs is None else specs)

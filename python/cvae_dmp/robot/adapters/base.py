@@ -22,10 +22,16 @@ from cvae_dmp.robot.workspace import Workspace
 if TYPE_CHECKING:
     from cvae_dmp.robot.teacher import Policy
 
-__all__ = ["ENTRIES", "Adapter", "displacement", "environments"]
+__all__ = ["ENTRIES", "Adapter", "commanded", "displacement", "environments"]
 
 #: The entries of :meth:`Adapter.read`, with their sizes.
 ENTRIES: dict[str, int] = {"ee": 3, "gripper": 1, "object": 3, "goal": 3}
+
+
+def commanded(entries: dict[str, np.ndarray]) -> np.ndarray:
+    """Where the hand is commanded to be (3,): ``entries["setpoint"]`` where the family reads
+    one (:meth:`Adapter.read`), else the end effector ``entries["ee"]`` (a copy)."""
+    return np.asarray(entries.get("setpoint", entries["ee"]), dtype=np.float64).copy()
 
 
 class Adapter(abc.ABC):
@@ -50,6 +56,10 @@ class Adapter(abc.ABC):
         Whether an episode depends on its seed alone in an environment that ran others
         before (then one environment serves a task's episodes); else each episode gets a
         fresh one.
+    scaling : str
+        The DMP frame (``DMPConfig.scaling``) the family's skill models are trained in:
+        ``"upright"`` (heights kept, the plane turned and scaled with the start-to-goal
+        line) unless the family says otherwise.
     """
 
     family: str
@@ -58,6 +68,7 @@ class Adapter(abc.ABC):
     movers: tuple[str, ...] = ("object",)
     max_episodes: int | None = None
     reuses_environments: bool = False
+    scaling: str = "upright"
 
     @abc.abstractmethod
     def tasks(self) -> tuple[str, ...]:
@@ -117,7 +128,10 @@ class Adapter(abc.ABC):
         dict of str to ndarray (float64)
             ``"ee"`` (3,) end-effector position (m); ``"gripper"`` (1,) measured opening in
             [0, 1] (1 fully open, 0 closed); ``"object"`` (3,) the cube centre (for a task
-            without an object, the goal); ``"goal"`` (3,) the desired goal.
+            without an object, the goal); ``"goal"`` (3,) the desired goal. Where the arm
+            follows a commanded point with a lag of its own (Meta-World's mocap hand), also
+            ``"setpoint"`` (3,), that point in the end effector's coordinates: the
+            demonstrations record it, and :meth:`action` moves it.
         """
 
     @abc.abstractmethod
@@ -155,9 +169,10 @@ class Adapter(abc.ABC):
         Returns
         -------
         ndarray, shape (3,)
-            By default the end effector observed after the tick, ``after["ee"]``.
+            The hand's setpoint after the tick where the family reads one (:meth:`read`),
+            else the end effector observed after it.
         """
-        return np.asarray(after["ee"], dtype=np.float64).copy()
+        return commanded(after)
 
     @abc.abstractmethod
     def success(self, info: dict) -> bool:

@@ -39,17 +39,12 @@ import numpy as np
 from cvae_dmp.robot.adapters.base import Adapter
 from cvae_dmp.robot.teacher import Policy
 
-__all__ = ["DIFFICULTY", "EXTRA", "GAIN", "MT10_TASKS", "MT50_TASKS", "MetaWorldAdapter"]
+__all__ = ["DIFFICULTY", "EXTRA", "MOCAP_STEP", "MT10_TASKS", "MT50_TASKS", "MetaWorldAdapter"]
 
 #: What to install for this family.
 EXTRA = "pip install 'cvae_dmp[metaworld]'"
-#: Action units per metre of the hand's distance to its target (``metaworld.policies.policy.
-#: move``'s ``p``: the experts use 4 to 50, 25 most often). 50, the highest (drawer-open's
-#: pull), keeps the hand within about 1.5 cm of a target moving at the experts' pace (1 cm
-#: per step at most); at 25 the executor's hand lagged, so its fingers closed above the
-#: puck (push-v3 and pick-place-v3 4/10 each on tuning seeds 50000-50009, 10/10 at 50).
-#: The experts' own actions do not depend on it (:meth:`MetaWorldAdapter.expert`).
-GAIN = 50.0
+#: Metres the hand's mocap body moves per unit of action (Meta-World's ``action_scale``).
+MOCAP_STEP = 0.01
 
 
 def _v3(names: str) -> tuple[str, ...]:
@@ -123,8 +118,46 @@ class _EndOnSuccess(gymnasium.Wrapper):
         return obs, float(reward), bool(terminated or info["success"]), bool(truncated), info
 
 
+class _Setpoint(gymnasium.Wrapper):
+    """Appends the hand's setpoint (3,) to each observation (39,): where the mocap body that
+    the hand follows through a weld is, in the coordinates of the observed hand.
+
+    The mocap starts at the task's ``hand_init_pos`` (the reset puts it there) and moves by
+    ``action_scale`` times each clipped action, within ``mocap_low`` and ``mocap_high``, as
+    Meta-World moves it; the setpoint is the mocap less its offset from the observed hand at
+    the reset (the fingers' centre lies 5 mm off the mocap). Moving, the hand trails its
+    setpoint by 3 cm (the experts' median); pressing, more.
+    """
+
+    def __init__(self, env: gymnasium.Env) -> None:
+        super().__init__(env)
+        low, high = env.observation_space.low, env.observation_space.high
+        self.observation_space = gymnasium.spaces.Box(
+            np.append(low, [-np.inf] * 3), np.append(high, [np.inf] * 3), dtype=np.float64
+        )
+        self._mocap = np.zeros(3)
+        self._offset = np.zeros(3)
+
+    def _observe(self, obs: np.ndarray) -> np.ndarray:
+        return np.append(np.asarray(obs, dtype=np.float64), self._mocap - self._offset)
+
+    def reset(self, **kwargs: Any) -> tuple[np.ndarray, dict[str, Any]]:
+        obs, info = self.env.reset(**kwargs)
+        self._mocap = np.array(self.env.unwrapped.hand_init_pos, dtype=np.float64)
+        self._offset = self._mocap - np.asarray(obs[0:3], dtype=np.float64)
+        return self._observe(obs), info
+
+    def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        arm = self.env.unwrapped
+        move = np.clip(np.asarray(action[:3], dtype=np.float64), -1.0, 1.0) * arm.action_scale
+        self._mocap = np.clip(self._mocap + move, arm.mocap_low, arm.mocap_high)
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        return self._observe(obs), reward, terminated, truncated, info
+
+
 class MetaWorldAdapter(Adapter):
-    """The fifty tasks of Meta-World: a Sawyer arm, hand-position control.
+    """The fifty tasks of Meta-World: a Sawyer arm, hand-position control through a
+    setpoint (``"setpoint"`` in :meth:`read`: the mocap body the hand follows).
 
     :meth:`read` also returns ``"object2"``, the second object (zeros where there is none),
     and ``"raw"``, the whole observation (39,), for the expert (:meth:`expert`).
@@ -139,6 +172,9 @@ class MetaWorldAdapter(Adapter):
     movers = ("object", "object2")
     max_episodes = VARIATIONS
     reuses_environments = True
+    #: World axes: a setpoint stroke can rise or fall exactly straight (disassemble's lift),
+    #: where the ``"upright"`` frame is singular.
+    scaling = "none"
     TASKS: ClassVar[tuple[str, ...]] = MT50_TASKS
 
     def tasks(self) -> tuple[str, ...]:
@@ -172,8 +208,8 @@ class MetaWorldAdapter(Adapter):
             os.environ.setdefault("MUJOCO_GL", "egl")
         cls = _import("metaworld.env_dict").ALL_V3_ENVIRONMENTS[task]
         if render:
-            return _EndOnSuccess(cls(render_mode="rgb_array", width=240, height=240))
-        return _EndOnSuccess(cls())
+            return _EndOnSuccess(_Setpoint(cls(render_mode="rgb_array", width=240, height=240)))
+        return _EndOnSuccess(_Setpoint(cls()))
 
     def reset(
         self, env: gymnasium.Env, task: str, seed: int, index: int
@@ -203,18 +239,24 @@ class MetaWorldAdapter(Adapter):
         return 500
 
     def read(self, obs: np.ndarray) -> dict[str, np.ndarray]:
-        """Named entries of an observation (39,) (see :meth:`Adapter.read`).
+        """Named entries of an observation of :meth:`make`'s environments (42,): Meta-World's
+        (39,) and the hand's setpoint (see :meth:`Adapter.read`).
 
         Returns
         -------
         dict of str to ndarray (float64)
-            ``ee`` (3,), ``gripper`` (1,) in [0, 1], ``object`` (3,), ``object2`` (3,),
-            ``goal`` (3,) and ``raw`` (39,), the observation itself.
+            ``ee`` (3,), ``setpoint`` (3,), ``gripper`` (1,) in [0, 1], ``object`` (3,),
+            ``object2`` (3,), ``goal`` (3,) and ``raw`` (39,), Meta-World's observation.
         """
-        raw = np.asarray(obs, dtype=np.float64).copy()
-        if raw.shape != (39,):
-            raise ValueError(f"obs: expected Meta-World's (39,) observation, got {raw.shape}")
+        obs = np.asarray(obs, dtype=np.float64)
+        if obs.shape != (42,):
+            raise ValueError(
+                f"obs: expected Meta-World's (39,) observation and the setpoint (3,), got "
+                f"{obs.shape}"
+            )
+        raw = obs[:39].copy()
         return {
+            "setpoint": obs[39:42].copy(),
             "ee": raw[0:3].copy(),
             "gripper": np.clip(raw[3:4], 0.0, 1.0),
             "object": raw[4:7].copy(),
@@ -224,31 +266,19 @@ class MetaWorldAdapter(Adapter):
         }
 
     def action(self, entries: dict[str, np.ndarray], target: np.ndarray, grip: float) -> np.ndarray:
-        """``GAIN * (target - ee)`` clipped to [-1, 1] per component, and ``2 grip - 1``.
+        """The displacement that moves the setpoint to ``target`` (at most
+        :data:`MOCAP_STEP` per tick and axis), and the effort ``2 grip - 1``.
+
+        The hand then follows its setpoint as it followed the expert's: a replayed setpoint
+        path presses where the demonstration pressed (a handle pulled against its spring).
 
         Returns
         -------
         ndarray of float32, shape (4,)
         """
-        move = np.clip(GAIN * (np.asarray(target, dtype=np.float64) - entries["ee"]), -1.0, 1.0)
+        offset = np.asarray(target, dtype=np.float64) - entries["setpoint"]
+        move = np.clip(offset / MOCAP_STEP, -1.0, 1.0)
         return np.append(move, 2.0 * float(np.clip(grip, 0.0, 1.0)) - 1.0).astype(np.float32)
-
-    def demonstrated(
-        self, before: dict[str, np.ndarray], target: np.ndarray, after: dict[str, np.ndarray]
-    ) -> np.ndarray:
-        """The hand's setpoint of the tick, ``before["ee"]`` plus the commanded displacement
-        (:meth:`action`), rather than the hand observed after it.
-
-        The hand follows a mocap body through a weld constraint: where it presses (a finger
-        on a peg, a handle against its stop) it stays about 1.3 cm short of its setpoint.
-        An executor that tracked the observed path would press that much less: the
-        peg-insert-side expert grips its peg 1 cm lower than its observed hand says.
-
-        Returns
-        -------
-        ndarray, shape (3,)
-        """
-        return before["ee"] + self.action(before, target, 0.0)[:3].astype(np.float64) / GAIN
 
     def success(self, info: dict) -> bool:
         """``info["success"]`` (absent: False)."""
@@ -264,8 +294,8 @@ class MetaWorldAdapter(Adapter):
         :data:`~cvae_dmp.robot.teacher.Policy`.
 
         It reads ``entries["raw"]``; its action ``a`` becomes the target
-        ``ee + clip(a[:3], -1, 1) / GAIN``, which :meth:`action` turns back into the hand
-        displacement the environment would have clipped ``a`` to, and the grip
+        ``setpoint + clip(a[:3], -1, 1) * MOCAP_STEP``, which :meth:`action` turns back
+        into the displacement the environment would have clipped ``a`` to, and the grip
         ``(clip(a[3], -1, 1) + 1) / 2``, which :meth:`action` turns back into its effort:
         the experts run exactly as Meta-World's own, and the recorded grip keeps their
         efforts (-1 open, 0 none, 0.6 or 1 closing). (Binary grips, closed where the effort
@@ -281,6 +311,6 @@ class MetaWorldAdapter(Adapter):
                 warnings.filterwarnings("ignore", message="Constant", category=UserWarning)
                 act = np.asarray(expert.get_action(entries["raw"]), dtype=np.float64)
             act = np.clip(act, -1.0, 1.0)
-            return entries["ee"] + act[:3] / GAIN, float((act[3] + 1.0) / 2.0)
+            return entries["setpoint"] + act[:3] * MOCAP_STEP, float((act[3] + 1.0) / 2.0)
 
         return policy
