@@ -123,6 +123,22 @@ def test_the_reset_observation_shows_the_scene_as_it_is():
     np.testing.assert_allclose(scene["object"], settled[4:7], atol=1e-3)
 
 
+def test_the_reset_waits_for_the_scene_to_settle():
+    """hammer's hammer is still dropping 2 cm after Meta-World's reset."""
+    task = "hammer-v3"
+    adapter, _ = resolve(task)
+    hold = np.array([0.0, 0.0, 0.0, -1.0], dtype=np.float32)
+    with environments(adapter, task) as environment:
+        env = environment()
+        scene = adapter.read(adapter.reset(env, task, 0, 0)[0])
+        later = [adapter.read(env.step(hold)[0]) for _ in range(10)]
+        env.unwrapped.reset()
+        falling = adapter.read(env.step(hold)[0])  # one tick after the benchmark's reset
+    for tick in later:
+        np.testing.assert_allclose(tick["object"], scene["object"], atol=2e-3)
+    assert np.linalg.norm(falling["object"] - scene["object"]) > 0.01
+
+
 @pytest.fixture(scope="module")
 def demos():
     """Two expert demonstrations of each of :data:`TASKS`, from the demo seeds."""

@@ -12,9 +12,11 @@ steps (Meta-World's ``max_path_length``), as published numbers count it; it ends
 
 The reset observation of some tasks is stale (MuJoCo has not yet moved the sites of the
 bodies the reset placed: window-open's and window-close's handle reads 0.2 m from where it
-is), so :meth:`MetaWorldAdapter.reset` holds the hand still for one tick (zero
-displacement, the fingers open) and returns that tick's observation. The tick is one of the
-episode's 500.
+is), and in others the objects are still falling or swinging into place (hammer's hammer
+and hand-insert's block drop 2 cm, box-close's lid and door-close's door move 8 cm), so
+:meth:`MetaWorldAdapter.reset` holds the hand still (zero displacement, the fingers open)
+until no object coordinate has moved by 0.5 mm in any of 3 ticks in a row, at most 25
+ticks, and returns the last tick's observation. The ticks are among the episode's 500.
 
 Observation (39,): hand xyz (0:3), gripper opening (3, normalised), the first object's
 position (4:7) and quaternion (7:11), the second object's (11:18: hammer's nail, the
@@ -85,6 +87,12 @@ DIFFICULTY: dict[str, tuple[str, ...]] = {
     "hard": _v3("assembly hand-insert pick-out-of-hole pick-place push push-back"),
     "very-hard": _v3("shelf-place disassemble stick-pull stick-push pick-place-wall"),
 }
+#: The most ticks a reset holds the hand still while the scene settles; the largest move (m,
+#: of any object coordinate) in a tick of a settled scene, and the ticks in a row it takes
+#: (a bouncing hammer stands still for a tick at the top of each bounce).
+SETTLE_TICKS, SETTLED, CALM_TICKS = 25, 5e-4, 3
+#: The objects' coordinates in an observation.
+OBJECTS = np.r_[4:7, 11:14]
 #: The number of variations ``metaworld.MT1`` draws per task: the episodes a run can have.
 VARIATIONS = 50
 
@@ -215,7 +223,8 @@ class MetaWorldAdapter(Adapter):
         self, env: gymnasium.Env, task: str, seed: int, index: int
     ) -> tuple[np.ndarray, dict[str, Any]]:
         """Set variation ``index`` of ``metaworld.MT1(task, seed=seed)``, reset, and hold the
-        hand for one tick (see the module docstring); that tick's observation and info.
+        hand while the scene settles (see the module docstring); the last tick's
+        observation and info.
 
         Raises
         ------
@@ -229,8 +238,15 @@ class MetaWorldAdapter(Adapter):
                 f"(episodes 0..{VARIATIONS - 1})"
             )
         env.unwrapped.set_task(_benchmark(task, int(seed)).train_tasks[index])
-        env.reset()
-        obs, _, _, _, info = env.step(np.array([0.0, 0.0, 0.0, -1.0], dtype=np.float32))
+        obs, _ = env.reset()
+        hold = np.array([0.0, 0.0, 0.0, -1.0], dtype=np.float32)
+        calm = 0  # ticks in a row in which no object moved
+        for _ in range(SETTLE_TICKS):
+            before = obs
+            obs, _, _, _, info = env.step(hold)
+            calm = calm + 1 if np.abs(obs[OBJECTS] - before[OBJECTS]).max() < SETTLED else 0
+            if calm == CALM_TICKS:
+                break
         return obs, info
 
     def max_steps(self, task: str) -> int:
