@@ -21,7 +21,13 @@ from pathlib import Path
 from cvae_dmp.robot.adapters import resolve
 from cvae_dmp.robot.demos import record_many
 from cvae_dmp.robot.outline import infer_specs
-from cvae_dmp.robot.runner import DEMO_SEED, FAMILY_ENVS, fit_skills, run_episodes
+from cvae_dmp.robot.runner import (
+    DEMO_SEED,
+    FAMILY_ENVS,
+    fit_skills,
+    run_episodes,
+    skill_scaling,
+)
 from cvae_dmp.robot.skills import split_strokes
 from cvae_dmp.robot.tasks import SPECS
 
@@ -49,7 +55,9 @@ def main() -> None:
                 episodes = min(args.episodes, adapter.max_episodes or args.episodes)
                 for name, specs in (("inferred", inferred), ("written", written)):
                     if name not in models:
-                        models[name] = fit_skills(split_strokes(demos, specs))
+                        models[name] = fit_skills(
+                            split_strokes(demos, specs), scaling=skill_scaling(family)
+                        )
                     result = run_episodes(
                         env, episodes, 0, models[name], specs=specs, workers=args.workers
                     )

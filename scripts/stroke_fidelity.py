@@ -26,7 +26,7 @@ from cvae_dmp.model.config import FORCE_NORMALISATIONS
 from cvae_dmp.model.frame import to_canonical
 from cvae_dmp.robot.demos import record_many
 from cvae_dmp.robot.outline import infer_specs
-from cvae_dmp.robot.runner import DEMO_SEED, FAMILY_ENVS, fit_skills
+from cvae_dmp.robot.runner import DEMO_SEED, FAMILY_ENVS, fit_skills, skill_scaling
 from cvae_dmp.robot.skills import split_strokes
 
 
@@ -74,7 +74,8 @@ def main() -> None:
     strokes = split_strokes(demos, infer_specs(demos))
     result = {"family": args.family, "strokes": len(strokes), "tasks": len(strokes.task_names)}
     for how in FORCE_NORMALISATIONS:
-        rows = distances(fit_skills(strokes, progress=True, normalise_force=how))
+        scaling = skill_scaling(args.family)
+        rows = distances(fit_skills(strokes, scaling=scaling, progress=True, normalise_force=how))
         result[how] = {
             "model": summary([r["model"] for r in rows.values()]),
             "mean": summary([r["mean"] for r in rows.values()]),

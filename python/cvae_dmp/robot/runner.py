@@ -68,6 +68,7 @@ __all__ = [
     "run_episodes",
     "run_group",
     "run_methods",
+    "skill_scaling",
     "skill_steps",
     "timed_training",
     "train_skills",
@@ -110,6 +111,12 @@ FAMILY_ENVS = {
 #: ``normalise_force``: each stroke task's forces standardised by its own mean and spread
 #: (``ModelConfig.normalise_force``; docs/metaworld.md, "The model's fit").
 SKILL_TRAINING = {"batch_size": 64, "steps_per_6_tasks": 1000, "normalise_force": "task"}
+
+
+def skill_scaling(family: str) -> str:
+    """The DMP frame a family's skill models are trained in (its adapter's
+    :attr:`~cvae_dmp.robot.adapters.Adapter.scaling`), for ``family`` in :data:`FAMILY_ENVS`."""
+    return resolve(FAMILY_ENVS[family][0])[0].scaling
 
 
 def skill_steps(n_tasks: int) -> int:
@@ -199,7 +206,7 @@ def timed_training(
     if family not in FAMILY_ENVS:
         raise ValueError(f"family: expected one of {list(FAMILY_ENVS)}, got {family!r}")
     if fit.get("scaling") is None:
-        fit["scaling"] = resolve(FAMILY_ENVS[family][0])[0].scaling
+        fit["scaling"] = skill_scaling(family)
     begin = time.perf_counter()
     demos = record_many(FAMILY_ENVS[family], per_task, seed, progress=progress, workers=workers)
     strokes = split_strokes(demos, infer_specs(demos) if specs is None else specs)
