@@ -73,8 +73,8 @@ def main() -> None:
     )
     strokes = split_strokes(demos, infer_specs(demos))
     result = {"family": args.family, "strokes": len(strokes), "tasks": len(strokes.task_names)}
+    scaling = skill_scaling(args.family)
     for how in FORCE_NORMALISATIONS:
-        scaling = skill_scaling(args.family)
         rows = distances(fit_skills(strokes, scaling=scaling, progress=True, normalise_force=how))
         result[how] = {
             "model": summary([r["model"] for r in rows.values()]),

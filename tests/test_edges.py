@@ -521,25 +521,31 @@ INTERRUPTED = textwrap.dedent(
 )
 
 
-def test_ctrl_c_is_one_line_and_exit_130(tmp_path) -> None:
-    out = tmp_path / "m.pt"
+def _interrupted(code: str, argv: list[str], cue: str) -> tuple[int, str]:
+    """Run ``python -c code *argv``, send SIGINT once it prints ``cue``: its status, stderr."""
     child = subprocess.Popen(
-        [sys.executable, "-c", INTERRUPTED, "train", "--epochs", "1000000", "--max-steps",
-         "10000000", "--out", str(out)],
+        [sys.executable, "-c", code, *argv],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
         text=True,
         # A job started with & by a non-interactive shell ignores SIGINT, and so would the
         # child (Python keeps an inherited SIG_IGN): the default, as a terminal gives it.
         preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
-    )  # fmt: skip
+    )
     try:
-        assert child.stdout.readline().strip() == "training"
+        assert child.stdout.readline().strip() == cue
         child.send_signal(signal.SIGINT)
         _, err = child.communicate(timeout=HANG)
     finally:
         child.kill()
-    assert child.returncode == 130, err
+    return child.returncode, err
+
+
+def test_ctrl_c_is_one_line_and_exit_130(tmp_path) -> None:
+    out = tmp_path / "m.pt"
+    argv = ["train", "--epochs", "1000000", "--max-steps", "10000000", "--out", str(out)]
+    status, err = _interrupted(INTERRUPTED, argv, "training")
+    assert status == 130, err
     assert err.strip().splitlines() == ["cvae-dmp train: interrupted"]
     assert list(tmp_path.iterdir()) == []  # no model, no temporary file
 
@@ -561,20 +567,8 @@ INTERRUPTED_IMPORT = textwrap.dedent(
 
 
 def test_ctrl_c_while_importing_is_one_line_and_exit_130() -> None:
-    child = subprocess.Popen(
-        [sys.executable, "-c", INTERRUPTED_IMPORT, "train", "--out", "never.pt"],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
-    )
-    try:
-        assert child.stdout.readline().strip() == "importing"
-        child.send_signal(signal.SIGINT)
-        _, err = child.communicate(timeout=HANG)
-    finally:
-        child.kill()
-    assert child.returncode == 130, err
+    status, err = _interrupted(INTERRUPTED_IMPORT, ["train", "--out", "never.pt"], "importing")
+    assert status == 130, err
     assert err.strip().splitlines() == ["cvae-dmp: interrupted"]
 
 

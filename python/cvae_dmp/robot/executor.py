@@ -57,25 +57,14 @@ class Executor:
         their ticks together.
     lag : float
         The phase waits while the hand (its setpoint where the entries have one) is farther
-        than this from the DMP position (m).
-        Chosen on tuning seeds 1000-1199 over both table-top families and Meta-World's
-        MT10 (variations 50000-50019): 0.01 / 0.015 / 0.02 gave push (ours) 98% / 96.5% /
-        87%, reach (ours) 98.8% / 99.5% / 98.8%, peg-insert-side 30% / 100% / 100%
-        (the mocap hand trails its pressed setpoint by 1.3-1.9 cm).
+        than this from the DMP position (m). Chosen on tuning seeds: docs/robot.md.
     patience : int
         Ticks in a row the phase waits at most.
     drift : float
         Where the spec follows its axis: the fraction of the object's move across the line
-        in a tick that the DMP state moves with it (within a stroke). A diagonal push
-        (30-45 degrees off the cube's face normal, beyond the friction cone of the finger)
-        slides the cube along the hand, about 20 degrees off its line; the hand, moved with
-        it, stays behind the cube as the line turns instead of being swung into its side
-        (turned about the goal, far from the cube). Chosen among 0 / 0.5 / 1
-        on tuning seeds 1000-1199 with model seed 0: push (ours) 97.5% / 100% / 95%,
-        PandaPush-v3 98.5% / 98.5% / 94% (at 1 the hand loses a cube that turns); 0.5
-        against 0 with model seeds 1 and 2: push 98.5% / 97%, 99.5% / 99%, PandaPush-v3
-        99% / 98.5%, 99% / 99.5%; on seeds 1200-1399, model seed 0: push 99.5% / 97.5%,
-        PandaPush-v3 98.5% / 98.5%.
+        in a tick that the DMP state moves with it (within a stroke), so that the hand stays
+        behind a cube that slides along it off its line. Chosen on tuning seeds:
+        docs/robot.md.
     workspace : Workspace, optional
         Where the arm reaches and how fast it moves (the adapter's): targets beyond it are
         moved within it, and strokes are played no faster than its speed.

@@ -219,8 +219,9 @@ def timed_training(
 
 def fit_skills(
     strokes: Dataset,
+    *,
+    scaling: str,
     model_seed: int = 0,
-    scaling: str = "upright",
     progress: bool = False,
     context: Sequence[str] = (),
     normalise_force: str = SKILL_TRAINING["normalise_force"],
@@ -231,7 +232,9 @@ def fit_skills(
     ----------
     strokes : Dataset
         Trajectories (B, L, 4), a task per stroke, with their context.
-    model_seed, scaling, progress, context
+    scaling : str
+        The DMP frame: the family's, :func:`skill_scaling`.
+    model_seed, progress, context
         As for :func:`train_skills`.
     normalise_force : {"task", "global"}
         ``ModelConfig.normalise_force`` (:data:`SKILL_TRAINING`'s by default).
