@@ -1,7 +1,7 @@
 """One valid call of each public function, shared by the interface and validation tests.
 
 ``ARGS`` lists each function's array arguments with their axes (B batch, L steps, d dims,
-N basis, M via-points); ``call(name, arrays)`` runs the function on a dict of those arrays.
+N basis, M via-points or boxes); ``call(name, arrays)`` runs the function on a dict of those arrays.
 """
 
 from __future__ import annotations
@@ -10,6 +10,7 @@ import numpy as np
 import torch
 from cvae_dmp import (
     DMPConfig,
+    box_penetration,
     fit_weights,
     forcing,
     inverse_dynamics,
@@ -28,6 +29,7 @@ ARGS = {
     "fit_weights": {"y": "BLd"},
     "forcing": {"weights": "BdN", "y0": "Bd", "goal": "Bd"},
     "via_point_distance": {"y": "BLd", "points": "Md"},
+    "box_penetration": {"y": "BLd", "centres": "Md", "half_extents": "Md"},
     "step": {"y": "Bd", "z": "Bd", "k": "B", "force": "BLd", "goal": "Bd", "scale": "Bd"},
 }
 
@@ -41,6 +43,8 @@ def valid_arrays(name: str, seed: int = 0) -> dict:
         arrays["y"] = random_walk(rng, B, L, D, step=0.3)  # start != end in every dimension
     if "k" in arrays:
         arrays["k"] = np.array([0, 5, L - 1], dtype=np.int64)
+    if "half_extents" in arrays:
+        arrays["half_extents"] = np.abs(arrays["half_extents"]) + 0.5  # some samples inside
     return arrays
 
 
@@ -56,6 +60,8 @@ def call(name: str, a: dict):
         return forcing(a["weights"], CFG, a["y0"], a["goal"])
     if name == "via_point_distance":
         return via_point_distance(a["y"], a["points"])
+    if name == "box_penetration":
+        return box_penetration(a["y"], a["centres"], a["half_extents"])
     if name == "step":
         return step(a["y"], a["z"], a["k"], a["force"], a["goal"], CFG, n_steps=3, scale=a["scale"])
     raise KeyError(name)

@@ -232,6 +232,15 @@ def via_point_distance(y, points):
     return xp.amin(dist2, -1) ** 0.5
 
 
+def box_penetration(y, centres, half_extents):
+    """Depth in axis-aligned boxes; y (B, L, d), boxes (M, k) or (B, M, k) -> (B, M, L)."""
+    xp = _ns(y)
+    k = centres.shape[-1]
+    room = half_extents[..., :, None, :] - xp.abs(y[..., None, :, :k] - centres[..., :, None, :])
+    nearest = xp.amin(room, -1)  # (B, M, L)
+    return xp.where(nearest > 0, nearest, 0.0 * nearest)
+
+
 # --- the adjoint of docs/dynamics.md ------------------------------------------------------------
 
 

@@ -7,7 +7,7 @@ import json
 import numpy as np
 import pytest
 import torch
-from cvae_dmp import Dataset
+from cvae_dmp import Dataset, box_penetration
 from cvae_dmp.cli import build_parser, main
 from cvae_dmp.evaluation.figures import FIGURES
 
@@ -73,6 +73,18 @@ def test_finetune_task_and_auto(model_file, tmp_path, capsys) -> None:
     assert Dataset.from_npz(out).task_names == ("1",)
 
 
+def test_finetune_around_a_box(model_file, tmp_path, capsys) -> None:
+    out = tmp_path / "f.npz"
+    base = ["--model", model_file, "--start", "0", "1", "--goal", "1", "0", "--out", str(out)]
+    code, text, _ = _run(capsys, "finetune", "2", *base, "--avoid", "0.5", "0.5", "0.05", "0.05")
+    assert code == 0 and "box depths" in text and "via-point" not in text, text
+    tuned = Dataset.from_npz(out).trajectories
+    assert ("NOT" in text) == bool(box_penetration(tuned, [[0.5, 0.5]], [[0.05, 0.05]]).max())
+    box = ["--avoid", "0.5", "0.5", "0.05", "0.05", "0.02", "--via", "0.4", "0.5"]
+    code, text, _ = _run(capsys, "finetune", "auto", *base, *box)
+    assert code == 0 and "box depths" in text and "via-point distances" in text
+
+
 def test_evaluate_json_layout_with_baselines(tmp_path, capsys) -> None:
     out, md = tmp_path / "e.json", tmp_path / "e.md"
     code, _, _ = _run(
@@ -134,6 +146,11 @@ def test_bad_input_exits_2_naming_the_problem(model_file, tmp_path, capsys) -> N
           "0", *out], "start: expected shape (2,)"),
         (["finetune", "1", *tune, "--via", "4", "4", *out], "out of reach"),
         (["finetune", "1", *tune, "--via", "1", "2", "3", *out], "via_points: expected shape"),
+        (["finetune", "1", *tune, *out], "expected at least one --via or --avoid"),
+        (["finetune", "1", *tune, "--avoid", "0", "1", "0.1", "0.1", *out], "contains the start"),
+        (["finetune", "1", *tune, "--avoid", "0.5", "0.5", "0.1", "-0.1", *out], ">= 0"),
+        (["finetune", "1", *tune, "--avoid", "0.5", "0.5", "0.1", "0.1", "-1", *out], ">= 0"),
+        (["finetune", "1", *tune, "--avoid", "0.5", *out], "2 k or 2 k + 1 numbers"),
         (["generate", "1", *tune, "--out", str(tmp_path / "x.txt")], "expected a .npz or .csv"),
         (["generate", "1", "--model", str(tmp_path / "none.pt"), "--start", "0", "1",
           "--goal", "1", "0", *out], "no such file"),

@@ -20,6 +20,12 @@ CASES = {
     "fit with 2-d y": lambda: _core.fit_weights(CONFIG, np.zeros((100, 2)), 1e-8),
     "fit with negative regularization": lambda: _core.fit_weights(CONFIG, FORCE + 1, -1.0),
     "via with 2-d points": lambda: _core.via_point_distance(FORCE, np.zeros((3, 2))),
+    "boxes of two shapes": lambda: _core.box_penetration(
+        FORCE, np.zeros((1, 3, 2)), np.ones((1, 2, 2))
+    ),
+    "boxes wider than y": lambda: _core.box_penetration(
+        FORCE, np.zeros((1, 3, 3)), np.ones((1, 3, 3))
+    ),
     "step with float indices": lambda: _core.step(CONFIG, ROWS, ROWS, np.zeros(2), FORCE, ROWS),
     "step with too few indices": lambda: _core.step(
         CONFIG, ROWS, ROWS, np.zeros(1, dtype=np.uint64), FORCE, ROWS

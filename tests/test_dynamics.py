@@ -1,4 +1,5 @@
-"""The Rust core against the numpy reference: rollout, inverse dynamics, weights, step, via-points.
+"""The Rust core against the numpy reference: rollout, inverse dynamics, weights, step,
+via-points, boxes.
 
 float64 results must agree to 1e-12 and float32 results to 1e-5, both relative to the scale of
 the values compared (``helpers.assert_close``).
@@ -11,6 +12,7 @@ import pytest
 import reference as ref
 from cvae_dmp import (
     DMPConfig,
+    box_penetration,
     fit_weights,
     forcing,
     inverse_dynamics,
@@ -369,6 +371,40 @@ def test_via_point_distance_matches_reference(d, n, b, dtype, tol):
         assert_close(dist, ref.via_point_distance(exact["y"], exact[pts]), tol)
     on_path = via_point_distance(y, arrays["points"])[0, 2:4]
     assert_close(on_path, np.zeros(2), 1e-12, scale=np.abs(y).max())
+
+
+# --- box penetration ------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(("d", "k"), [(1, 1), (2, 2), (3, 2), (4, 3)])
+@batches
+@dtypes
+def test_box_penetration_matches_reference(d, k, b, dtype, tol):
+    rng = np.random.default_rng(10 * d + k)
+    y = random_walk(rng, b, 40, d, step=0.2)
+    centres = rng.normal(size=(5, k))
+    centres[0] = y[0, 20, :k]  # a box about a sample: some samples inside
+    half = rng.uniform(0.2, 1.0, size=(5, k))
+    half[1] = 0.0  # a flat box: nothing lies inside it
+    arrays = {"y": y, "centres": centres, "half": half}
+    arrays["batched_centres"] = centres + rng.normal(0.0, 0.1, (b, 5, k))
+    arrays["batched_half"] = np.broadcast_to(half, (b, 5, k)).copy()
+    inp, exact = cast(arrays, dtype)
+    for c, h in [("centres", "half"), ("batched_centres", "batched_half")]:
+        depth = box_penetration(inp["y"], inp[c], inp[h])
+        check_dtype(depth, dtype)
+        assert depth.shape == (b, 5, 40)
+        assert_close(depth, ref.box_penetration(exact["y"], exact[c], exact[h]), tol)
+    depth = box_penetration(y, centres, half)
+    assert depth[0, 0, 20] == pytest.approx(half[0].min(), abs=1e-15)
+    assert (depth[:, 1] == 0).all()
+
+
+def test_box_penetration_is_zero_on_the_surface_and_outside():
+    """A sample on a face, an edge, a corner or outside lies at depth 0 exactly."""
+    y = np.array([[1.0, 0.0], [1.0, 0.5], [-1.0, -0.5], [1.5, 0.0], [0.5, 0.25], [0.0, 0.0]])
+    depth = box_penetration(y, [[0.0, 0.0]], [[1.0, 0.5]])
+    np.testing.assert_array_equal(depth, [[0.0, 0.0, 0.0, 0.0, 0.25, 0.5]])
 
 
 @pytest.mark.parametrize(

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 import reference as ref
 import torch
-from cvae_dmp import DMPConfig, forcing, rollout, via_point_distance
+from cvae_dmp import DMPConfig, box_penetration, forcing, rollout, via_point_distance
 from helpers import CONFIGS, assert_close, config_id, random_inputs, random_walk
 
 
@@ -91,6 +91,32 @@ def test_via_point_distance_gradcheck(points_shape, single):
         y, points_shape = y[0], points_shape[-2:]
     t = leaves({"y": y, "points": rng.normal(size=points_shape)})
     assert torch.autograd.gradcheck(via_point_distance, (t["y"], t["points"]))
+
+
+@pytest.mark.parametrize("shared", [True, False], ids=["shared", "per_trajectory"])
+def test_box_penetration_gradcheck(shared):
+    """Samples in generic position: inside (a unique nearest face) or outside, none on a face."""
+    rng = np.random.default_rng(3)
+    y = random_walk(rng, 3, 9, 3, step=0.3)
+    shape = (2, 2) if shared else (3, 2, 2)
+    about = y[:, [2, 6], :2]  # (3, 2, 2): boxes about samples 2 and 6
+    centres = (about[0] if shared else about) + rng.normal(0.0, 0.05, shape)
+    t = leaves({"y": y, "centres": centres, "half": rng.uniform(0.3, 0.6, shape)})
+    depth = box_penetration(t["y"], t["centres"], t["half"])
+    assert (depth > 1e-3).sum() >= 6  # enough samples inside to check
+    assert torch.autograd.gradcheck(box_penetration, (t["y"], t["centres"], t["half"]))
+
+
+def test_box_penetration_adjoint_matches_torch_autograd_of_the_reference():
+    rng = np.random.default_rng(4)
+    y = random_walk(rng, 4, 30, 4, step=0.2)
+    t = leaves({"y": y, "centres": y[:, 15, :3] + 0.01, "half": rng.uniform(0.2, 0.5, (4, 3))})
+    c, h = t["centres"][:, None], t["half"][:, None]
+    grad = torch.from_numpy(rng.uniform(0.5, 1.5, (4, 1, 30)))
+    ours = torch.autograd.grad((box_penetration(t["y"], c, h) * grad).sum(), list(t.values()))
+    theirs = torch.autograd.grad((ref.box_penetration(t["y"], c, h) * grad).sum(), list(t.values()))
+    for a, b in zip(ours, theirs, strict=True):
+        torch.testing.assert_close(a, b, rtol=0, atol=1e-12)
 
 
 # --- the adjoint against the unrolled torch reference -------------------------------------------

@@ -7,8 +7,10 @@ import pytest
 import torch
 from cvae_dmp import (
     CVAEDMP,
+    Box,
     Dataset,
     DMPConfig,
+    box_penetration,
     fit_weights,
     forcing,
     rollout,
@@ -199,6 +201,77 @@ def test_finetune_several_via_points_with_times(model: CVAEDMP) -> None:
     initial = np.linalg.norm(untuned.positions[0, [30, 70]] - points, axis=1)
     assert (reached < 0.3 * initial).all()
     assert result.via_distance.shape == (1, 2)
+
+
+def _box_across(untuned: Trajectories, half: float, margin: float) -> Box:
+    """A square box about the middle sample of the first untuned trajectory."""
+    return Box(tuple(untuned.positions[0, 50]), (half, half), margin)
+
+
+def test_finetune_clears_a_box_across_the_path(model: CVAEDMP) -> None:
+    goals = GOAL + 0.3 * np.random.default_rng(2).standard_normal((6, 2))
+    for task in ("1", "2"):
+        untuned = model.generate(task, START, goals)
+        box = _box_across(untuned, 0.06, 0.02)
+        before = box_penetration(untuned.positions, [box.centre], [[0.08, 0.08]]).max(-1)[:, 0]
+        assert before[0] >= 0.07  # the path runs through the box's middle
+        result = model.finetune(untuned, avoid=[box])
+        tuned = result.trajectories.positions
+        assert result.converged.all(), result.penetration
+        assert result.penetration.shape == (6, 1) and result.via_distance.shape == (6, 0)
+        assert result.penetration.max() <= model.config.finetune_tolerance
+        # Clear of the box itself by the margin, less the tolerance.
+        inner = box_penetration(tuned, [box.centre], [[0.06 + 0.02 - 0.0011] * 2])
+        assert inner.max() == 0
+        assert np.linalg.norm(tuned[:, -1] - goals, axis=1).max() <= 1e-6
+        # A trajectory clear of the box from the start is left as it was.
+        clear = before == 0
+        assert clear.any()
+        np.testing.assert_array_equal(tuned[clear], untuned.positions[clear])
+        assert np.linalg.norm(tuned[0] - untuned.positions[0], axis=1).mean() < 0.05
+
+
+def test_finetune_with_a_box_and_a_via_point(model: CVAEDMP) -> None:
+    untuned = model.generate("2", START, GOAL)
+    via = untuned.positions[:, 30][:, None] + np.array([-0.1, 0.0])
+    box = _box_across(untuned, 0.05, 0.01)
+    result = model.finetune(untuned, via_points=via, avoid=[box])
+    assert result.converged.all()
+    assert result.via_distance.max() <= model.config.finetune_tolerance
+    assert result.penetration.max() <= model.config.finetune_tolerance
+
+
+def test_finetune_flags_a_trajectory_still_in_a_box(model: CVAEDMP) -> None:
+    untuned = model.generate("1", START, GOAL)
+    box = Box((0.5, 0.5), (0.4, 0.4))  # between the start (0, 1) and the goal (1, 0)
+    hurried = model.with_config(finetune_steps=1, finetune_restarts=0)
+    result = hurried.finetune(untuned, avoid=[box])
+    assert not result.converged[0]
+    assert result.penetration[0, 0] > 0.1
+
+
+def test_finetune_boxes_that_cannot_be_used(model: CVAEDMP) -> None:
+    untuned = model.generate("1", START, GOAL)
+    with pytest.raises(ValueError, match=r"avoid\[0\].*contains the start of trajectory 0"):
+        model.finetune(untuned, avoid=[Box(tuple(START), (0.1, 0.1))])
+    with pytest.raises(ValueError, match=r"avoid\[1\].*contains the goal"):
+        model.finetune(
+            untuned, avoid=[Box((5.0, 5.0), (0.1, 0.1)), Box((1.05, 0.0), (0.0, 0.0), 0.1)]
+        )
+    with pytest.raises(ValueError, match="widths"):
+        model.finetune(untuned, avoid=[Box((0.5, 0.5, 0.5), (0.1, 0.1, 0.1))])
+    with pytest.raises(TypeError, match=r"avoid\[0\]: expected a Box"):
+        model.finetune(untuned, avoid=[((0.5, 0.5), (0.1, 0.1))])
+    for bad, message in (
+        ({"half_extents": (0.1, -0.1)}, ">= 0"),
+        ({"margin": -0.01}, ">= 0"),
+        ({"centre": (0.5, np.nan)}, "NaN"),
+        ({"half_extents": (0.1, np.inf)}, "infinite"),
+        ({"centre": (0.5, 0.5, 0.5)}, "one length"),
+    ):
+        fields = {"centre": (0.5, 0.5), "half_extents": (0.1, 0.1)} | bad
+        with pytest.raises(ValueError, match=message):
+            Box(**fields)
 
 
 def test_finetune_chooses_the_task(model: CVAEDMP) -> None:

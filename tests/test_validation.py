@@ -31,6 +31,9 @@ def _batch(a, axes):
     return np.stack([a, a]) if axes[0] == "M" else a[:2]  # 2 trajectories instead of 3
 
 
+#: Functions of trajectories of any length and width (not the configuration's).
+FREE_LENGTH = ("via_point_distance", "box_penetration")
+
 # mutation -> (which arguments it applies to, how it corrupts one, expected exception)
 SHAPE, DTYPE = ValueError, (TypeError, ValueError)
 MUTATIONS = {
@@ -46,17 +49,21 @@ MUTATIONS = {
         SHAPE,
     ),
     "dims": (
-        lambda name, arg, axes: "d" in axes and not (name == "via_point_distance" and arg == "y"),
+        lambda name, arg, axes: "d" in axes and not (name in FREE_LENGTH and arg == "y"),
         _wrong_dims,
         SHAPE,
     ),
     "basis": (lambda name, arg, axes: "N" in axes, lambda a, axes: a[..., :-1], SHAPE),
     "steps": (  # L != config.n_steps
-        lambda name, arg, axes: "L" in axes and name != "via_point_distance",
+        lambda name, arg, axes: "L" in axes and name not in FREE_LENGTH,
         lambda a, axes: a[:, :-1],
         SHAPE,
     ),
-    "one_step": (lambda name, arg, axes: "L" in axes, lambda a, axes: a[:, :1], SHAPE),
+    "one_step": (  # a box's depth is defined for a single sample too
+        lambda name, arg, axes: "L" in axes and name != "box_penetration",
+        lambda a, axes: a[:, :1],
+        SHAPE,
+    ),
     "nan": (lambda name, arg, axes: arg != "k", lambda a, axes: _with_nan(a), SHAPE),
     "inf": (lambda name, arg, axes: arg != "k", lambda a, axes: _with_inf(a), SHAPE),
     "int64": (lambda name, arg, axes: arg != "k", lambda a, axes: a.astype(np.int64), DTYPE),

@@ -14,6 +14,7 @@ if TYPE_CHECKING:
     from cvae_dmp.data import Dataset
     from cvae_dmp.dynamics import (
         DMPConfig,
+        box_penetration,
         fit_weights,
         forcing,
         inverse_dynamics,
@@ -35,7 +36,7 @@ if TYPE_CHECKING:
         SingularError,
         UnknownTaskError,
     )
-    from cvae_dmp.model import CVAEDMP
+    from cvae_dmp.model import CVAEDMP, Box
 
 __version__ = "0.1.0"
 
@@ -43,12 +44,12 @@ __version__ = "0.1.0"
 #: nothing (the command line handles Ctrl-C from its first import of numpy and torch on).
 _MODULES = {
     "cvae_dmp.data": ["Dataset"],
-    "cvae_dmp.dynamics": ["DMPConfig", "fit_weights", "forcing", "inverse_dynamics", "rollout",
-                          "step", "via_point_distance"],
+    "cvae_dmp.dynamics": ["DMPConfig", "box_penetration", "fit_weights", "forcing",
+                          "inverse_dynamics", "rollout", "step", "via_point_distance"],
     "cvae_dmp.errors": ["ArgumentTypeError", "ConfigError", "CvaeDmpError", "DataError",
                         "FileError", "ModelFileError", "NonFiniteError", "NonFiniteResultError",
                         "OutOfRangeError", "ShapeError", "SingularError", "UnknownTaskError"],
-    "cvae_dmp.model": ["CVAEDMP"],
+    "cvae_dmp.model": ["CVAEDMP", "Box"],
 }  # fmt: skip
 _LAZY = {name: module for module, names in _MODULES.items() for name in names}
 
@@ -69,6 +70,7 @@ def __dir__() -> list[str]:
 __all__ = [
     "CVAEDMP",
     "ArgumentTypeError",
+    "Box",
     "ConfigError",
     "CvaeDmpError",
     "DMPConfig",
@@ -83,6 +85,7 @@ __all__ = [
     "SingularError",
     "UnknownTaskError",
     "__version__",
+    "box_penetration",
     "fit_weights",
     "forcing",
     "inverse_dynamics",

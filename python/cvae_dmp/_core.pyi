@@ -131,3 +131,11 @@ def via_point_distance_vjp(
     y: _Array[_F], points: _Array[_F], grad: _Array[_F]
 ) -> tuple[_Array[_F], _Array[_F]]:
     """Gradients (d y (B, L, d), d points (B, M, d))."""
+
+def box_penetration(y: _Array[_F], centres: _Array[_F], half_extents: _Array[_F]) -> _Array[_F]:
+    """Depths (B, M, L) of the samples of y (B, L, d) inside boxes (P, M, k), P = 1 or B."""
+
+def box_penetration_vjp(
+    y: _Array[_F], centres: _Array[_F], half_extents: _Array[_F], grad: _Array[_F]
+) -> tuple[_Array[_F], _Array[_F], _Array[_F]]:
+    """Gradients (d y (B, L, d), d centres (B, M, k), d half_extents (B, M, k))."""

@@ -31,7 +31,7 @@ from cvae_dmp.errors import CvaeDmpError, FileError
 from cvae_dmp.evaluation import BASELINES, evaluate, make_baselines, task_names, write_report
 from cvae_dmp.evaluation.figures import write_figures
 from cvae_dmp.evaluation.protocol import markdown
-from cvae_dmp.model import CVAEDMP, ModelConfig, Trajectories
+from cvae_dmp.model import CVAEDMP, Box, ModelConfig, Trajectories
 from cvae_dmp.model.config import FORCE_NORMALISATIONS, INTEGER_FIELDS
 
 __all__ = ["FORMATS", "PAPER_TASKS", "build_parser", "load_dataset", "main", "table"]
@@ -263,20 +263,47 @@ def _generate(args: argparse.Namespace) -> None:
     print(f"wrote {len(result)} trajectories of task {args.task} to {out}")
 
 
+def _box(values: Sequence[float]) -> Box:
+    """The box of one ``--avoid``: its centre, its half extents, then optionally a margin."""
+    if len(values) < 2:
+        raise ValueError(
+            f"--avoid {' '.join(map(str, values))}: expected a centre and half extents of one "
+            "length k, then optionally a margin (2 k or 2 k + 1 numbers)"
+        )
+    k = len(values) // 2
+    return Box(
+        tuple(values[:k]), tuple(values[k : 2 * k]), values[2 * k] if len(values) % 2 else 0.0
+    )
+
+
 def _finetune(args: argparse.Namespace) -> None:
     out = _output(args.out)
+    if not args.via and not args.avoid:
+        raise ValueError("expected at least one --via or --avoid")
+    avoid = [_box(values) for values in args.avoid or ()]
     model = _load_model(args.model)
     source = None if args.task == "auto" else args.task
     result = model.finetune(
-        source, args.start, args.goal, via_points=args.via, context=_context(args)
+        source,
+        args.start,
+        args.goal,
+        via_points=args.via or (),
+        context=_context(args),
+        avoid=avoid,
     )
     tuned: Trajectories = result.trajectories
     _write_trajectories(tuned.positions, tuned.tasks, out)
-    distances = ", ".join(f"{d:.2g}" for d in result.via_distance[0])
+    reached = []
+    if args.via:
+        reached.append(
+            "via-point distances " + ", ".join(f"{d:.2g}" for d in result.via_distance[0])
+        )
+    if avoid:
+        reached.append("box depths " + ", ".join(f"{d:.2g}" for d in result.penetration[0]))
     end = float(np.linalg.norm(tuned.positions[0, -1] - tuned.goal[0]))
     state = "converged" if result.converged[0] else "NOT converged"
     print(
-        f"task {tuned.tasks[0]}: via-point distances {distances}, end error {end:.2g}, "
+        f"task {tuned.tasks[0]}: {', '.join(reached)}, end error {end:.2g}, "
         f"loss {result.loss[0]:.3g}, {state}; wrote {out}"
     )
 
@@ -456,16 +483,22 @@ def add_generate(commands: argparse._SubParsersAction) -> None:
 
 def add_finetune(commands: argparse._SubParsersAction) -> None:
     """Register ``finetune``."""
-    sub = commands.add_parser("finetune", help="bend a task's trajectory through via-points")
+    sub = commands.add_parser(
+        "finetune", help="bend a task's trajectory through via-points and around boxes"
+    )
     sub.add_argument("task", help="a task of the model, or auto (the task that fits best)")
     _start_goal_arguments(sub)
     sub.add_argument(
-        "--via",
+        "--via", type=number, nargs="+", action="append", help="a via-point (repeat for several)"
+    )
+    sub.add_argument(
+        "--avoid",
         type=number,
         nargs="+",
         action="append",
-        required=True,
-        help="a via-point (repeat for several)",
+        metavar="V",
+        help="a box to keep out of: its centre, its half extents, then optionally a clearance "
+        "margin (--avoid 0.5 0.5 0.1 0.1 0.02; repeat for several)",
     )
     sub.set_defaults(run=_finetune)
 

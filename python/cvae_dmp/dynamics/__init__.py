@@ -2,6 +2,7 @@
 
 from cvae_dmp.dynamics.config import DMPConfig
 from cvae_dmp.dynamics.ops import (
+    box_penetration,
     fit_weights,
     forcing,
     frame_matrices,
@@ -13,6 +14,7 @@ from cvae_dmp.dynamics.ops import (
 
 __all__ = [
     "DMPConfig",
+    "box_penetration",
     "fit_weights",
     "forcing",
     "frame_matrices",

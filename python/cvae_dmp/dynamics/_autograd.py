@@ -103,3 +103,22 @@ class ViaPointDistance(torch.autograd.Function):
         y, points = ctx.saved_tensors
         d_y, d_points = _core.via_point_distance_vjp(*map(to_numpy, (y, points, grad)))
         return to_tensor(d_y, y), to_tensor(d_points, y)
+
+
+class BoxPenetration(torch.autograd.Function):
+    """Depths ``(B, M, L)`` of the samples of ``y`` ``(B, L, d)`` inside boxes (centres and
+    half extents ``(B, M, k)``)."""
+
+    @staticmethod
+    def forward(
+        ctx: Any, y: torch.Tensor, centres: torch.Tensor, half_extents: torch.Tensor
+    ) -> torch.Tensor:
+        ctx.save_for_backward(y, centres, half_extents)
+        return to_tensor(_core.box_penetration(*map(to_numpy, (y, centres, half_extents))), y)
+
+    @staticmethod
+    @once_differentiable
+    def backward(ctx: Any, grad: torch.Tensor) -> Any:
+        y, centres, half_extents = ctx.saved_tensors
+        grads = _core.box_penetration_vjp(*map(to_numpy, (y, centres, half_extents, grad)))
+        return tuple(to_tensor(g, y) for g in grads)

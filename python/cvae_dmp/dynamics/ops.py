@@ -3,7 +3,8 @@
 Shapes use ``B`` trajectories, ``L = config.n_steps`` samples, ``d = config.n_dims``
 dimensions and ``N = config.n_basis`` basis functions. Each function also takes a single
 trajectory (no batch axis) and then returns results without the batch axis. Torch inputs
-give torch outputs; ``rollout``, ``forcing`` and ``via_point_distance`` are differentiable,
+give torch outputs; ``rollout``, ``forcing``, ``via_point_distance`` and ``box_penetration``
+are differentiable,
 their backward passes being the exact adjoints computed in Rust.
 """
 
@@ -16,11 +17,12 @@ import torch
 
 from cvae_dmp import _core
 from cvae_dmp.dynamics._arrays import Array, Spec, prepare, to_numpy
-from cvae_dmp.dynamics._autograd import Forcing, Rollout, ViaPointDistance
+from cvae_dmp.dynamics._autograd import BoxPenetration, Forcing, Rollout, ViaPointDistance
 from cvae_dmp.dynamics.config import DMPConfig, core_config
 from cvae_dmp.errors import ArgumentTypeError, OutOfRangeError, ShapeError
 
 __all__ = [
+    "box_penetration",
     "fit_weights",
     "forcing",
     "frame_matrices",
@@ -346,3 +348,51 @@ def _like(value: np.ndarray, reference: Array) -> Array:
     if isinstance(reference, torch.Tensor):
         return torch.from_numpy(value).to(reference.device)
     return value
+
+
+def box_penetration(y: Array, centres: Array, half_extents: Array) -> Array:
+    """How deep each sample of each trajectory lies inside each axis-aligned box.
+
+    A box acts on the first ``k`` dimensions (``k <= d``: the position of an
+    ``(x, y, z, grip)`` trajectory). A sample's depth is its distance to the box's nearest
+    face where it is inside, 0 outside or on the surface. Samples outside a box grown by a
+    margin ``m`` keep the polyline out of the box itself where its segments are shorter
+    than ``2 m``.
+
+    Parameters
+    ----------
+    y : array, shape (B, L, d) or (L, d)
+        Trajectories.
+    centres, half_extents : array, shape (M, k) or (B, M, k)
+        Boxes shared by the batch, or one set per trajectory; half extents ``>= 0``.
+
+    Returns
+    -------
+    depth : array, shape (B, M, L) or (M, L)
+        Differentiable in all three arguments (torch): a sample inside moves its depth along
+        the normal of its nearest face.
+
+    Raises
+    ------
+    ShapeError
+        For boxes of another shape than each other, or wider than ``d``.
+    DataError
+        For values that are not finite, or a negative half extent.
+    """
+    shape = (None, None)
+    boxes = {Spec("centres", shape): centres, Spec("half_extents", shape): half_extents}
+    call = prepare(Spec("y", shape), y, boxes)
+    trajectories, c, h = (call.arrays[k] for k in ("y", "centres", "half_extents"))
+    dims = trajectories.shape[2]
+    if c.shape != h.shape:
+        raise ShapeError(
+            f"half_extents: expected the shape of centres, {tuple(c.shape)}; got {tuple(h.shape)}"
+        )
+    if c.shape[1] == 0 or not 1 <= c.shape[2] <= dims:
+        raise ShapeError(
+            f"centres: expected shape (M, k) with M >= 1 and 1 <= k <= {dims}, got "
+            f"{tuple(c.shape[1:])}"
+        )
+    if call.use_torch:
+        return call.finish(BoxPenetration.apply(trajectories, c, h))
+    return call.finish(_core.box_penetration(*map(to_numpy, (trajectories, c, h))))

@@ -24,7 +24,7 @@ import torch
 from cvae_dmp.data import Dataset, UnknownTaskError
 from cvae_dmp.dynamics import DMPConfig, fit_weights, forcing, rollout
 from cvae_dmp.model import CVAEDMP, ModelConfig, Trajectories
-from cvae_dmp.model.finetune import ViaPoints, finetune_loss, minimise
+from cvae_dmp.model.finetune import Constraints, ViaPoints, finetune_loss, minimise
 from cvae_dmp.model.parts import Frame, TrajectoryMap
 
 __all__ = [
@@ -224,7 +224,8 @@ class SingleDemoDMP(Baseline):
         delta = torch.zeros_like(base, requires_grad=True)
         y0, goal = torch.from_numpy(initial.start), torch.from_numpy(initial.goal)
         reference = torch.from_numpy(initial.positions)
-        points = ViaPoints.make(via, None, len(initial), self.dmp)
+        points = Constraints(ViaPoints.make(via, None, len(initial), self.dmp), None)
+        weights = (*cfg.finetune_weights, cfg.finetune_avoid_weight)
 
         def positions() -> torch.Tensor:
             force = forcing(base + unit * delta, self.dmp, y0, goal)
@@ -232,7 +233,7 @@ class SingleDemoDMP(Baseline):
 
         minimise(
             [delta],
-            lambda: finetune_loss(positions(), reference, goal, points, cfg.finetune_weights),
+            lambda: finetune_loss(positions(), reference, goal, points, weights),
             cfg.finetune_steps,
             cfg.finetune_lr,
         )

@@ -41,6 +41,7 @@ _REALS = {
     "finetune_lr": (0.0, True, math.inf),
     "finetune_tolerance": (0.0, True, math.inf),
     "finetune_smoothing": (0.0, True, math.inf),
+    "finetune_avoid_weight": (0.0, False, math.inf),
 }
 
 
@@ -136,6 +137,9 @@ class ModelConfig:
         on the goal (the end is affine in the force).
     finetune_weights : tuple of float
         ``(p1, p2, p3)``: weights of shape, end and via-point terms.
+    finetune_avoid_weight : float
+        ``p4``: weight of the obstacle term (the mean depth of the samples in each grown box),
+        larger than ``p1`` so that leaving a box pays for the change of shape.
     finetune_frozen : int
         Decoder layers frozen in the fine-tune (the paper: the first two).
     finetune_steps : int
@@ -186,6 +190,7 @@ class ModelConfig:
     task_scale: bool = False
     end_correction: bool = True
     finetune_weights: tuple[float, float, float] = (0.6, 0.2, 0.2)
+    finetune_avoid_weight: float = 5.0
     finetune_frozen: int = 2
     finetune_steps: int = 200
     finetune_lr: float = 1e-2

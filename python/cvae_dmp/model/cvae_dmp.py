@@ -28,7 +28,7 @@ from cvae_dmp.errors import (
 from cvae_dmp.model import io
 from cvae_dmp.model.augment import augment, canonical_spread
 from cvae_dmp.model.config import MAX_FINETUNE_STEPS, ModelConfig
-from cvae_dmp.model.finetune import ViaPoints, finetune_decoder
+from cvae_dmp.model.finetune import Box, Constraints, Obstacles, ViaPoints, finetune_decoder
 from cvae_dmp.model.frame import to_canonical
 from cvae_dmp.model.network import CVAE
 from cvae_dmp.model.parts import (
@@ -84,7 +84,7 @@ class Trajectories:
 
 @dataclass(frozen=True)
 class FinetuneResult:
-    """The outcome of a via-point fine-tune.
+    """The outcome of a fine-tune through via-points and around boxes.
 
     Attributes
     ----------
@@ -93,13 +93,17 @@ class FinetuneResult:
     initial : ndarray, shape (n, L, d)
         The untuned trajectories they started from.
     loss : ndarray, shape (n,)
-        Final loss ``p1 shape + p2 end + p3 via`` of each.
+        Final loss ``p1 shape + p2 end + p3 via + p4 avoid`` of each.
     via_distance : ndarray, shape (n, M)
         Distance of each via-point to its fine-tuned trajectory (to the sample at the
-        given time when times were given).
+        given time when times were given); M = 0 without via-points.
+    penetration : ndarray, shape (n, K)
+        How deep the deepest sample of each trajectory lies in each of the K boxes of
+        ``avoid``, grown by its margin (0: clear); K = 0 without boxes.
     converged : ndarray of bool, shape (n,)
         Whether every via-point and the end of the trajectory lie within
-        ``config.finetune_tolerance``; False also for a via-point out of reach.
+        ``config.finetune_tolerance`` and no sample lies deeper than that in a grown box;
+        False also for a via-point out of reach.
     restarts : ndarray of int64, shape (n,)
         Recovery rounds the trajectory went through (0: its first run converged).
     """
@@ -108,6 +112,7 @@ class FinetuneResult:
     initial: np.ndarray
     loss: np.ndarray
     via_distance: np.ndarray
+    penetration: np.ndarray
     converged: np.ndarray
     restarts: np.ndarray
 
@@ -579,15 +584,19 @@ class CVAEDMP:
         sample: bool = False,
         steps: int | None = None,
         context: Mapping[str, Sequence[float] | np.ndarray] | None = None,
+        avoid: Sequence[Box] = (),
     ) -> FinetuneResult:
-        """Bend trajectories through via-points by tuning the decoder's last layers.
+        """Bend trajectories through via-points and around boxes by tuning the decoder's last
+        layers.
 
         Each trajectory gets its own copy of the trainable layers (all but the first
         ``config.finetune_frozen``), and all are optimised together with Adam on
-        ``p1 shape + p2 end + p3 via``: the mean distance to the untuned trajectory, the
-        distance of the end to the goal and the summed via-point distances. Gradients flow
-        through the Rust adjoint of the rollout (and of the via-point distance). The
-        trajectories whose via-points or end are not within ``config.finetune_tolerance``
+        ``p1 shape + p2 end + p3 via + p4 avoid``: the mean distance to the untuned
+        trajectory, the distance of the end to the goal, the summed via-point distances and
+        the mean depth of the samples in each box of ``avoid`` (grown by its margin; ``p4`` is
+        ``config.finetune_avoid_weight``). Gradients flow through the Rust adjoints of the
+        rollout, the via-point distance and the box depth. The trajectories whose
+        via-points, end or penetrations are not within ``config.finetune_tolerance``
         afterwards are restarted, up to ``config.finetune_restarts`` times, with a smoothed
         via term first (:func:`cvae_dmp.model.finetune.finetune_decoder`); the result says
         per trajectory whether it converged.
@@ -601,7 +610,7 @@ class CVAEDMP:
         start, goal : array_like, shape (d,) or (n, d), optional
             Needed with a task or None; with Trajectories their own by default.
         via_points : array_like, shape (M, d) or (n, M, d)
-            One or more via-points, shared or per trajectory.
+            Via-points, shared or per trajectory; none where ``avoid`` is given.
         via_times : array_like, shape (M,) or (n, M), optional
             Times in ``[0, run_time]`` at which to pass the via-points; without them the
             distance is to the whole polyline.
@@ -613,12 +622,16 @@ class CVAEDMP:
         context : mapping of str to array_like, optional
             With a task or None, for a model conditioned on a context: as in
             :meth:`generate`. Trajectories carry their own.
+        avoid : sequence of Box
+            Obstacles every trajectory keeps out of (on the first ``k`` dimensions of the
+            boxes' width; the position of an ``(x, y, z, grip)`` stroke).
 
         Returns
         -------
         FinetuneResult
             With ``converged`` False where a trajectory still misses a via-point or its
-            end after the recovery rounds (its distances are in ``via_distance``).
+            end, or runs into a box, after the recovery rounds (``via_distance``,
+            ``penetration``).
 
         Raises
         ------
@@ -627,8 +640,9 @@ class CVAEDMP:
         CvaeDmpError
             For inputs of the wrong shape (latents of another size, positions of another
             length) or not finite, via times outside the run, a via-point farther than
-            ``config.max_via_distance`` from the untuned trajectory, or ``steps`` outside
-            ``[1, MAX_FINETUNE_STEPS]``.
+            ``config.max_via_distance`` from the untuned trajectory, neither a via-point nor
+            a box, a box wider than the trajectories or (grown by its margin) holding a start
+            or a goal, or ``steps`` outside ``[1, MAX_FINETUNE_STEPS]``.
         """
         self._require_fitted()
         steps = self.config.finetune_steps if steps is None else steps
@@ -657,23 +671,9 @@ class CVAEDMP:
         size = len(initial)
         y0, g = self._points("start", start, size), self._points("goal", goal, size)
         n_blocks = len(self.task_names) if source is None else 1
-        via_points = real_array(via_points, "via_points")
-        if via_times is not None:
-            via_times = real_array(via_times, "via_times")
-        if np.ndim(via_points) == 3:
-            via_points = np.tile(via_points, (n_blocks, 1, 1))
-        if via_times is not None and np.ndim(via_times) == 2:
-            via_times = np.tile(via_times, (n_blocks, 1))
-        via = ViaPoints.make(via_points, via_times, size, self.dmp)
-        distance = via.distance(torch.from_numpy(initial.positions)).numpy()
-        far = (distance > self.config.max_via_distance).any(1)
-        if far.reshape(n_blocks, -1).all(0).any():
-            row = int(np.flatnonzero(far)[0])
-            raise DataError(
-                f"via_points: a via-point is {distance[row].max():.3g} from the untuned "
-                f"trajectory {row % (size // n_blocks)}, out of reach "
-                f"(max_via_distance = {self.config.max_via_distance})"
-            )
+        constraints, far = self._constraints(
+            via_points, via_times, avoid, initial.positions, y0, g, n_blocks
+        )
         tasks = torch.tensor([self.task_names.index(t) for t in initial.tasks])
         contexts = None if initial.context is None else torch.from_numpy(initial.context)
         outcome = finetune_decoder(
@@ -685,7 +685,7 @@ class CVAEDMP:
             y0,
             g,
             torch.from_numpy(initial.positions),
-            via,
+            constraints,
             int(steps),
             contexts,
         )
@@ -701,10 +701,58 @@ class CVAEDMP:
             initial.positions,
             np.where(far, np.inf, outcome.loss.numpy()),
             outcome.via_distance.numpy(),
+            outcome.penetration.numpy(),
             outcome.converged.numpy() & ~far,
             outcome.restarts.numpy(),
         )
         return result if source is not None else _best_task(result, len(self.task_names))
+
+    def _constraints(
+        self,
+        via_points: object,
+        via_times: object,
+        avoid: Sequence[Box],
+        positions: np.ndarray,
+        start: torch.Tensor,
+        goal: torch.Tensor,
+        n_blocks: int,
+    ) -> tuple[Constraints, np.ndarray]:
+        """The validated constraints of a fine-tune of ``positions`` ``(n, L, d)`` (``n_blocks``
+        blocks of tasks tried in turn), and which trajectories have a via-point out of reach
+        (n,)."""
+        size = len(positions)
+        via_points = real_array(via_points, "via_points")
+        via, far = None, np.zeros(size, dtype=bool)
+        if via_points.size or via_times is not None or not avoid:
+            if via_times is not None:
+                via_times = real_array(via_times, "via_times")
+            if np.ndim(via_points) == 3:
+                via_points = np.tile(via_points, (n_blocks, 1, 1))
+            if via_times is not None and np.ndim(via_times) == 2:
+                via_times = np.tile(via_times, (n_blocks, 1))
+            if via_points.size == 0 and not avoid:
+                raise ShapeError("via_points, avoid: expected at least one via-point or box")
+            via = ViaPoints.make(via_points, via_times, size, self.dmp)
+            distance = via.distance(torch.from_numpy(positions)).numpy()
+            far = (distance > self.config.max_via_distance).any(1)
+            if far.reshape(n_blocks, -1).all(0).any():
+                row = int(np.flatnonzero(far)[0])
+                raise DataError(
+                    f"via_points: a via-point is {distance[row].max():.3g} from the untuned "
+                    f"trajectory {row % (size // n_blocks)}, out of reach "
+                    f"(max_via_distance = {self.config.max_via_distance})"
+                )
+        obstacles = Obstacles.make(avoid, size, self.dmp) if avoid else None
+        if obstacles is not None:
+            for name, points in (("start", start), ("goal", goal)):
+                inside = obstacles.penetration(points[:, None]) > 0
+                if inside.any():
+                    row, box = (int(i) for i in inside.nonzero()[0])
+                    raise DataError(
+                        f"avoid[{box}]: the box (grown by its margin) contains the {name} of "
+                        f"trajectory {row % (size // n_blocks)}: no trajectory can clear it"
+                    )
+        return Constraints(via, obstacles), far
 
     def _check_trajectories(self, source: Trajectories) -> None:
         """Checks that ``source`` could come from :meth:`generate` of this model."""
@@ -993,6 +1041,7 @@ def _best_task(result: FinetuneResult, n_tasks: int) -> FinetuneResult:
         result.initial[best],
         result.loss[best],
         result.via_distance[best],
+        result.penetration[best],
         result.converged[best],
         result.restarts[best],
     )

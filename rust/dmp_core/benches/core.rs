@@ -5,6 +5,7 @@
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 use dmp_core::basis::ForcingBasis;
 use dmp_core::forcing::fit_weights;
+use dmp_core::obstacle::{box_penetration, BoxInput};
 use dmp_core::rollout::{
     inverse_dynamics, rollout, rollout_adjoint, OutputGradients, RolloutInput,
 };
@@ -62,6 +63,16 @@ fn bench_core(c: &mut Criterion) {
             points: &points,
             n_points: 1,
         };
+        let (centre, half) = ([0.5, 0.5], [0.1, 0.2]);
+        let boxes = BoxInput {
+            y: &y,
+            n_steps: config.n_steps,
+            n_dims: 2,
+            centres: &centre,
+            half_extents: &half,
+            n_boxes: 1,
+            box_dims: 2,
+        };
         group.throughput(Throughput::Elements((batch * len) as u64));
         group.bench_with_input(BenchmarkId::new("rollout", batch), &batch, |b, _| {
             b.iter(|| rollout(&config, &input, false).unwrap())
@@ -78,6 +89,11 @@ fn bench_core(c: &mut Criterion) {
             BenchmarkId::new("via_point_distance", batch),
             &batch,
             |b, _| b.iter(|| via_point_distance(&via).unwrap()),
+        );
+        group.bench_with_input(
+            BenchmarkId::new("box_penetration", batch),
+            &batch,
+            |b, _| b.iter(|| box_penetration(&boxes).unwrap()),
         );
         group.bench_with_input(
             BenchmarkId::new("rollout_and_adjoint", batch),

@@ -23,6 +23,9 @@ pub enum DmpError {
     /// An integer argument (an index, a count) is outside the range it may take.
     #[error("{name}: {message}")]
     OutOfRange { name: &'static str, message: String },
+    /// A finite input value outside the domain it may take (a negative size).
+    #[error("{name}: {message}")]
+    Value { name: &'static str, message: String },
     /// Finite inputs gave a result that overflowed to infinity or became NaN.
     #[error(
         "{name}: the result overflowed or is not finite for these (finite) inputs; \

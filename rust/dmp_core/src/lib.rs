@@ -9,6 +9,7 @@
 //! - [`rollout`]: forward integration, inverse dynamics, closed-loop steps and the adjoint.
 //! - [`forcing`]: forcing from weights, its gradient, and ridge weight fitting.
 //! - [`via`]: distance from points to a trajectory's polyline, and its gradient.
+//! - [`obstacle`]: how deep trajectories run into boxes, and its gradient.
 //!
 //! The Python bindings live in the `python` module behind the cargo feature of that name.
 
@@ -17,6 +18,7 @@ pub mod config;
 pub mod error;
 pub mod forcing;
 pub mod frame;
+pub mod obstacle;
 mod parallel;
 pub mod phase;
 pub mod rollout;

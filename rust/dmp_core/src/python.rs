@@ -17,6 +17,7 @@ use crate::basis::ForcingBasis;
 use crate::config::{DmpConfig, Scaling};
 use crate::error::DmpError;
 use crate::forcing::Endpoints;
+use crate::obstacle::BoxInput;
 use crate::rollout::{OutputGradients, RolloutInput, StepInput};
 use crate::via::ViaInput;
 use crate::Real;
@@ -85,6 +86,7 @@ impl From<DmpError> for PyErr {
             DmpError::NonFinite { .. } => NonFiniteError::new_err(message),
             DmpError::Singular(_) => SingularError::new_err(message),
             DmpError::OutOfRange { .. } => OutOfRangeError::new_err(message),
+            DmpError::Value { .. } => DataError::new_err(message),
             DmpError::NonFiniteResult { .. } => NonFiniteResultError::new_err(message),
         }
     }
@@ -653,6 +655,75 @@ fn via_point_distance_vjp<'py>(
     by_dtype!(y, via_typed(py, y, points, Some(grad)))
 }
 
+fn boxes_typed<'py, T: Float>(
+    py: Python<'py>,
+    y: &Bound<'py, PyAny>,
+    centres: &Bound<'py, PyAny>,
+    half_extents: &Bound<'py, PyAny>,
+    grad: Option<&Bound<'py, PyAny>>,
+) -> PyResult<Bound<'py, PyAny>> {
+    let y = read::<T>(y, "y")?;
+    let centres = read::<T>(centres, "centres")?;
+    let half_extents = read::<T>(half_extents, "half_extents")?;
+    let grad = read_optional::<T>(grad, "grad")?;
+    let (ys, cs) = (y.shape().to_vec(), centres.shape().to_vec());
+    if ys.len() != 3 || cs.len() != 3 || half_extents.shape() != cs.as_slice() {
+        return Err(ShapeError::new_err(
+            "y must be (B, L, d), centres and half_extents (P, M, k) alike",
+        ));
+    }
+    let input = BoxInput {
+        y: values(&y, "y")?,
+        n_steps: ys[1],
+        n_dims: ys[2],
+        centres: values(&centres, "centres")?,
+        half_extents: values(&half_extents, "half_extents")?,
+        n_boxes: cs[1],
+        box_dims: cs[2],
+    };
+    match optional_values(&grad, "grad")? {
+        None => {
+            let depths = py.detach(|| crate::obstacle::box_penetration(&input))?;
+            array(py, depths, &[ys[0], cs[1], ys[1]])
+        }
+        Some(g) => {
+            let grads = py.detach(|| crate::obstacle::box_penetration_vjp(&input, g))?;
+            let boxes = [ys[0], cs[1], cs[2]];
+            let items = vec![
+                array(py, grads.y, &ys)?,
+                array(py, grads.centres, &boxes)?,
+                array(py, grads.half_extents, &boxes)?,
+            ];
+            tuple(py, items)
+        }
+    }
+}
+
+/// Depths `(B, M, L)` of the samples of trajectories `(B, L, d)` inside boxes (centres and
+/// half extents `(P, M, k)`, `P` = 1 or `B`, on the first `k` dimensions).
+#[pyfunction]
+fn box_penetration<'py>(
+    py: Python<'py>,
+    y: &Bound<'py, PyAny>,
+    centres: &Bound<'py, PyAny>,
+    half_extents: &Bound<'py, PyAny>,
+) -> PyResult<Bound<'py, PyAny>> {
+    by_dtype!(y, boxes_typed(py, y, centres, half_extents, None))
+}
+
+/// Gradients through `box_penetration` for `grad` `(B, M, L)`: `(d y (B, L, d), d centres
+/// (B, M, k), d half_extents (B, M, k))`.
+#[pyfunction]
+fn box_penetration_vjp<'py>(
+    py: Python<'py>,
+    y: &Bound<'py, PyAny>,
+    centres: &Bound<'py, PyAny>,
+    half_extents: &Bound<'py, PyAny>,
+    grad: &Bound<'py, PyAny>,
+) -> PyResult<Bound<'py, PyAny>> {
+    by_dtype!(y, boxes_typed(py, y, centres, half_extents, Some(grad)))
+}
+
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     let py = m.py();
@@ -682,5 +753,7 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(frame_matrices, m)?)?;
     m.add_function(wrap_pyfunction!(via_point_distance, m)?)?;
     m.add_function(wrap_pyfunction!(via_point_distance_vjp, m)?)?;
+    m.add_function(wrap_pyfunction!(box_penetration, m)?)?;
+    m.add_function(wrap_pyfunction!(box_penetration_vjp, m)?)?;
     Ok(())
 }
