@@ -190,7 +190,7 @@ class ModelConfig:
     task_scale: bool = False
     end_correction: bool = True
     finetune_weights: tuple[float, float, float] = (0.6, 0.2, 0.2)
-    finetune_avoid_weight: float = 5.0
+    finetune_avoid_weight: float = 20.0
     finetune_frozen: int = 2
     finetune_steps: int = 200
     finetune_lr: float = 1e-2

@@ -170,6 +170,8 @@ def run(args: argparse.Namespace) -> dict:
             summary["groups"] = {g: r["success_rate"] for g, r in metrics["groups"].items()}
         else:
             summary["final_error"] = metrics["final_error"]
+            if metrics["collisions"]:
+                summary["collisions"] = metrics["collisions"]
         print(json.dumps({"env": args.env, "method": method, **summary, "episodes": args.episodes}))
     return result
 

@@ -84,7 +84,8 @@ class Outcome:
     record : dict
         ``seed`` (the run's seed plus the index: the episode's seed where the adapter seeds
         episodes so), ``index``, ``success``, ``steps`` (ticks until success or the limit),
-        ``final_error`` (the adapter's goal distance, m).
+        ``final_error`` (the adapter's goal distance, m), ``collision`` (whether the arm or
+        its object touched an obstacle: :meth:`~cvae_dmp.robot.adapters.Adapter.collided`).
     path : ndarray, shape (T + 1, 3)
         The end effector per tick.
     frames : list of ndarray, shape (H, W, 3)
@@ -107,6 +108,7 @@ def play(episode: Episode, env: gymnasium.Env) -> Outcome:
     if episode.frames:
         frames.append(np.asarray(env.render())[..., :3].copy())
     done = adapter.success(info)
+    collision = adapter.collided(info)
     while not done:
         target, grip = controller(entries)
         obs, _, terminated, truncated, info = env.step(adapter.action(entries, target, grip))
@@ -116,12 +118,14 @@ def play(episode: Episode, env: gymnasium.Env) -> Outcome:
             frames.append(np.asarray(env.render())[..., :3].copy())
         steps += 1
         done = terminated or truncated
+        collision = collision or adapter.collided(info)
     record = {
         "seed": episode.seed + episode.index,
         "index": episode.index,
         "success": bool(adapter.success(info)),
         "steps": steps,
         "final_error": adapter.goal_distance(obs, info),
+        "collision": collision,
     }
     return Outcome(record, np.array(path), frames)
 

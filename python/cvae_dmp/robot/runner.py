@@ -49,6 +49,7 @@ from cvae_dmp.robot.adapters import (
     MT50_TASKS,
     Adapter,
     resolve,
+    skill_env,
 )
 from cvae_dmp.robot.demos import record_many
 from cvae_dmp.robot.episodes import Episode, Players
@@ -77,6 +78,8 @@ __all__ = [
 #: Every method of ``cvae-dmp robot --method``, the learned model first.
 ALL_METHODS = (
     "model",
+    "model-unaware",
+    "straight-line-via",
     "zero-force",
     "straight-line",
     "single-demo",
@@ -265,8 +268,8 @@ def family_of(env: str) -> str:
     ValueError
         For an unknown env name (listing the valid ones).
     """
-    resolve(env)
-    return next(family for family, envs in FAMILY_ENVS.items() if env in envs)
+    demonstrated = skill_env(env)
+    return next(family for family, envs in FAMILY_ENVS.items() if demonstrated in envs)
 
 
 def run_methods(
@@ -313,7 +316,7 @@ def run_methods(
             specs=specs,
             workers=workers,
         )
-    spec = _spec(model, task, specs) if _needs_model(methods) else None
+    spec = _spec(model, adapter.skill_task(task), specs) if _needs_model(methods) else None
     with Players(workers) as players:
         run = _Task.prepare(adapter, task, env, episodes, seed, model, spec, players)
         return _side_by_side(run, methods, players, render_dir, progress)
@@ -544,8 +547,12 @@ def run_episodes(
     dict
         ``env``, ``gym_id``, ``method``, ``seed``, ``success_rate``, ``mean_steps`` (ticks
         until success or the limit), ``final_error`` (mean final distance of the achieved
-        to the desired goal, m), ``plan_ms`` (planning time per episode), ``seconds``,
-        ``episodes`` (``seed``, ``index``, ``success``, ``steps``, ``final_error``).
+        to the desired goal, m), ``collisions`` (episodes in which the arm or its object
+        touched an obstacle), ``clear_success_rate`` (successes without one),
+        ``plans_not_clear`` (episodes whose strokes the fine-tune did not get out of an
+        obstacle's grown box: :attr:`~cvae_dmp.robot.skills.Plan.clear`),
+        ``plan_ms`` (planning time per episode), ``seconds``, ``episodes`` (``seed``,
+        ``index``, ``success``, ``steps``, ``final_error``, ``collision``).
 
     Raises
     ------
@@ -645,6 +652,13 @@ def _run(
         "success_rate": float(np.mean([r["success"] for r in records])),
         "mean_steps": float(np.mean([r["steps"] for r in records])),
         "final_error": float(np.mean([r["final_error"] for r in records])),
+        "collisions": int(sum(r["collision"] for r in records)),
+        "plans_not_clear": sum(
+            p is not None and p.clear is not None and not p.clear.all() for p in plans
+        ),
+        "clear_success_rate": float(
+            np.mean([r["success"] and not r["collision"] for r in records])
+        ),
         "plan_ms": 1000.0 * plan_s / run.episodes,
         "seconds": time.perf_counter() - begin,
         "episodes": records,

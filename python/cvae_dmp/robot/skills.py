@@ -16,7 +16,17 @@ fast the hand moves in it at most.
 of the ablation:
 
 ``model``
-    The CVAE-DMP generates each stroke (its mean latent) for the stroke's start and goal.
+    The CVAE-DMP generates each stroke (its mean latent) for the stroke's start and goal;
+    where the scene has an ``obstacle`` entry (a box no demonstration saw), each stroke is
+    then fine-tuned out of the box grown by :data:`AVOID_CLEARANCE`
+    (:meth:`~cvae_dmp.model.CVAEDMP.finetune` with ``avoid``): the paper's fine-tune, on a
+    constraint beyond via-points.
+``model-unaware``
+    The model's strokes without that fine-tune (the obstacle ignored).
+``straight-line-via``
+    Straight lines through the points the fine-tune moved each stroke to (the tuned stroke
+    where the untuned one ran deepest into the box): the fine-tune's via-points without its
+    shape.
 ``single-demo``
     The strokes of the demonstration whose scene is nearest, as DMPs mapped onto the new
     starts and goals.
@@ -39,15 +49,17 @@ from dataclasses import dataclass
 import numpy as np
 
 from cvae_dmp.data import Dataset
-from cvae_dmp.dynamics import DMPConfig, fit_weights, forcing, rollout
+from cvae_dmp.dynamics import DMPConfig, box_penetration, fit_weights, forcing, rollout
 from cvae_dmp.errors import DataError
-from cvae_dmp.model import CVAEDMP
+from cvae_dmp.model import CVAEDMP, Box, Trajectories
 from cvae_dmp.robot.tasks import TaskSpec
 
 __all__ = [
+    "AVOID_CLEARANCE",
     "METHODS",
     "Plan",
     "Skill",
+    "obstacle_boxes",
     "plan_strokes",
     "scene_frame",
     "split_strokes",
@@ -57,6 +69,8 @@ __all__ = [
 #: The methods that plan strokes (the ``scripted`` teacher is run without strokes).
 METHODS = (
     "model",
+    "model-unaware",
+    "straight-line-via",
     "single-demo",
     "zero-force",
     "straight-line",
@@ -65,6 +79,32 @@ METHODS = (
 )
 
 Entries = Mapping[str, np.ndarray]
+
+#: How far (m) the fine-tuned strokes keep the hand from an obstacle, on every side: a
+#: carried cube hangs 2 cm below the hand, whose finger tips reach 1.1 cm below it.
+AVOID_CLEARANCE = 0.04
+#: A box whose bottom lies this close to the table top (z = 0 in every family's world frame)
+#: stands on it: no stroke can pass under it, so its box reaches :data:`_UNDERGROUND` below.
+_ON_TABLE = 0.01
+_UNDERGROUND = 1.0
+
+
+def obstacle_boxes(entries: Entries) -> list[Box]:
+    """The ``obstacle`` entry of a scene (centre and half extents, (6,)) as the boxes a
+    stroke keeps out of, grown by :data:`AVOID_CLEARANCE`; none without the entry.
+
+    A box standing on the table extends far below it: the fine-tune moves a sample in a
+    box out through its nearest face, which for a low stroke would be the bottom one.
+    """
+    if "obstacle" not in entries:
+        return []
+    box = np.asarray(entries["obstacle"], dtype=np.float64)
+    centre, half = box[:3].copy(), box[3:].copy()
+    bottom = centre[2] - half[2]
+    if bottom <= _ON_TABLE:
+        half[2] += (bottom + _UNDERGROUND) / 2.0
+        centre[2] -= (bottom + _UNDERGROUND) / 2.0
+    return [Box(tuple(centre), tuple(half), AVOID_CLEARANCE)]
 
 
 def scene_frame(entries: Entries, spec: TaskSpec) -> np.ndarray:
@@ -312,10 +352,15 @@ class Plan:
         the end effector).
     ends : tuple of int
         The waypoint (index into the skill's strokes) each stroke ends at.
+    clear : ndarray of bool, shape (n,), or None
+        Where the strokes were fine-tuned out of a scene's obstacles: whether every stroke
+        of each scene converged (:attr:`~cvae_dmp.model.FinetuneResult.converged`: out of
+        the grown box, to the tolerance); None where nothing was fine-tuned.
     """
 
     strokes: tuple[np.ndarray, ...]
     ends: tuple[int, ...]
+    clear: np.ndarray | None = None
 
     def episode(self, index: int) -> list[np.ndarray]:
         """The strokes ``(L, 4)`` of one episode."""
@@ -352,13 +397,15 @@ def plan_strokes(
     """
     if method not in METHODS:
         raise ValueError(f"method: expected one of {list(METHODS)}, got {method!r}")
-    if method == "model" and (model is None or not set(skill.names) <= set(model.task_names)):
+    if method in _MODEL_METHODS and (
+        model is None or not set(skill.names) <= set(model.task_names)
+    ):
         raise ValueError(
             f"model: expected a CVAEDMP trained on the strokes {list(skill.names)}"
             + ("" if model is None else f"; it has {list(model.task_names)}")
         )
     context = None
-    if method == "model":
+    if method in _MODEL_METHODS:
         lacking = [name for name in model.config.context if name not in scenes[0]]
         if lacking:
             raise ValueError(
@@ -374,7 +421,7 @@ def plan_strokes(
     last = len(skill.names) - 1
     ends = (last,) if method in ("zero-force", "straight-line") else tuple(range(last + 1))
     shape = method.removesuffix("-waypoints")
-    strokes = []
+    strokes, generated = [], []
     for stroke in ends:
         goal = np.stack([skill.goal(stroke, e, f) for e, f in zip(scenes, frames, strict=True)])
         if shape == "straight-line":
@@ -386,9 +433,74 @@ def plan_strokes(
             demos = skill.demos[stroke, nearest]
             y = rollout(forcing(fit_weights(demos, dmp), dmp, start, goal), start, goal, dmp)
         else:
-            y = model.generate(
-                skill.names[stroke], start, goal, sample=False, context=context or None
-            ).positions
+            generated.append(
+                model.generate(
+                    skill.names[stroke], start, goal, sample=False, context=context or None
+                )
+            )
+            y = generated[-1].positions
         strokes.append(y)
         start = y[:, -1]
-    return Plan(tuple(strokes), ends)
+    clear = None
+    if method in ("model", "straight-line-via"):
+        strokes, clear = _avoiding(model, generated, scenes, method)
+    return Plan(tuple(strokes), ends, clear)
+
+
+#: The methods whose strokes come from the model.
+_MODEL_METHODS = ("model", "model-unaware", "straight-line-via")
+
+
+def _avoiding(
+    model: CVAEDMP, generated: Sequence[Trajectories], scenes: Sequence[Entries], method: str
+) -> tuple[list[np.ndarray], np.ndarray | None]:
+    """The strokes ``generated`` (one Trajectories of all scenes per stroke) of each scene
+    with an obstacle fine-tuned out of its boxes, all of a scene's strokes in one batch (each
+    keeps its start and end, so the chain holds), or for ``"straight-line-via"`` the
+    straight lines through their via-points: a list of (n, L, 4), one per stroke; and
+    :attr:`Plan.clear` (None where no scene has an obstacle)."""
+    strokes = [g.positions.copy() for g in generated]
+    clear = np.ones(len(scenes), dtype=bool)
+    for i, entries in enumerate(scenes):
+        boxes = obstacle_boxes(entries)
+        if not boxes:
+            if method == "straight-line-via":  # no via-points: the straight line to the end
+                for stroke in strokes:
+                    stroke[i] = _through(stroke[i], stroke[i], [])
+            continue
+        rows = Trajectories(
+            np.stack([g.positions[i] for g in generated]),
+            np.stack([g.latents[i] for g in generated]),
+            tuple(g.tasks[i] for g in generated),
+            np.stack([g.start[i] for g in generated]),
+            np.stack([g.goal[i] for g in generated]),
+            None if generated[0].context is None else np.stack([g.context[i] for g in generated]),
+        )
+        result = model.finetune(rows, avoid=boxes)
+        clear[i] = bool(result.converged.all())
+        for j, tuned in enumerate(result.trajectories.positions):
+            if method == "straight-line-via":
+                tuned = _through(result.initial[j], tuned, boxes)
+            strokes[j][i] = tuned
+    return strokes, clear if any(obstacle_boxes(e) for e in scenes) else None
+
+
+def _through(initial: np.ndarray, tuned: np.ndarray, boxes: Sequence[Box]) -> np.ndarray:
+    """Straight lines ``(L, d)`` from the start of ``tuned`` through its samples where
+    ``initial`` ran deepest into each box it entered (none without boxes), to its end, at
+    those samples' times."""
+    knots = {0, len(tuned) - 1}
+    if boxes:
+        depth = box_penetration(initial, *_grown(boxes))  # (M, L)
+        knots |= {int(np.argmax(d)) for d in depth if d.max() > 0}
+    knots = sorted(knots)
+    samples = np.arange(len(tuned))
+    return np.stack(
+        [np.interp(samples, knots, tuned[knots, j]) for j in range(tuned.shape[1])], axis=1
+    )
+
+
+def _grown(boxes: Sequence[Box]) -> tuple[np.ndarray, np.ndarray]:
+    """Centres and half extents grown by their margins, (M, 3) each."""
+    centres = np.array([box.centre for box in boxes])
+    return centres, np.array([[h + box.margin for h in box.half_extents] for box in boxes])

@@ -21,6 +21,11 @@ pick_place
 pick_place_wall
     The same, lifted higher (``wall_lift``): over the wall that stands between the cube and
     the goal.
+reach_obstacle, pick_place_obstacle
+    Reach and pick and place told of the box in the way (the ``obstacle`` entry): where
+    the straight move to the target would cross the box's footprint (grown by
+    ``clearance``) below its top plus ``clearance``, up first where the hand is, then over
+    at that height.
 """
 
 from __future__ import annotations
@@ -89,6 +94,9 @@ class Geometry:
     wall_lift : float
         Pick and place over the wall: the ``lift`` that carries the cube clear of the wall
         (6 cm high, ``cvae_dmp.robot.envs.WALL_HALF``; the cube's bottom 4 cm above it).
+    clearance : float
+        Obstacle scenes: how far the hand keeps from the box, above it and around its
+        footprint (a carried cube hangs 2 cm below the hand).
     """
 
     hover: float = 0.06
@@ -109,6 +117,7 @@ class Geometry:
     grasp_ticks: int = 2
     lost: float = 0.03
     wall_lift: float = 0.12
+    clearance: float = 0.04
 
 
 def _funnel(ee: np.ndarray, point: np.ndarray, geometry: Geometry) -> float:
@@ -217,12 +226,47 @@ def _pick_place(geometry: Geometry) -> Policy:
     return policy
 
 
+def _crosses(start: np.ndarray, end: np.ndarray, centre: np.ndarray, half: np.ndarray) -> bool:
+    """Whether the segment from ``start`` to ``end`` (2,) meets the rectangle ``centre +-
+    half`` (2,) (the slab test)."""
+    low, high = 0.0, 1.0
+    for axis in range(2):
+        move = end[axis] - start[axis]
+        near, far = centre[axis] - half[axis] - start[axis], centre[axis] + half[axis] - start[axis]
+        if move == 0.0:
+            if near > 0.0 or far < 0.0:
+                return False
+            continue
+        a, b = sorted((near / move, far / move))
+        low, high = max(low, a), min(high, b)
+    return low <= high
+
+
+def _avoiding(policy: Policy, geometry: Geometry) -> Policy:
+    """``policy`` that goes over the ``obstacle`` entry's box (see the module)."""
+
+    def avoid(entries: dict[str, np.ndarray]) -> tuple[np.ndarray, float]:
+        target, grip = policy(entries)
+        ee, box = entries["ee"], entries["obstacle"]
+        top = box[2] + box[5] + geometry.clearance
+        footprint = box[3:5] + geometry.clearance
+        if target[2] >= top or not _crosses(ee[:2], target[:2], box[:2], footprint):
+            return target, grip
+        if ee[2] < top - geometry.aligned:
+            return np.append(ee[:2], top), grip
+        return np.append(target[:2], top), grip
+
+    return avoid
+
+
 #: task -> the policy factory.
 TASKS: dict[str, Callable[[Geometry], Policy]] = {
     "reach": _reach,
     "push": _push,
     "pick_place": _pick_place,
     "pick_place_wall": lambda geometry: _pick_place(replace(geometry, lift=geometry.wall_lift)),
+    "reach_obstacle": lambda geometry: _avoiding(_reach(geometry), geometry),
+    "pick_place_obstacle": lambda geometry: _avoiding(_pick_place(geometry), geometry),
 }
 
 
@@ -231,7 +275,8 @@ def teacher_policy(task: str, geometry: Geometry | None = None) -> Policy:
 
     Parameters
     ----------
-    task : {"reach", "push", "pick_place", "pick_place_wall"}
+    task : {"reach", "push", "pick_place", "pick_place_wall", "reach_obstacle", \
+"pick_place_obstacle"}
     geometry : Geometry, optional
         The distances it works with (the default fits both our and panda-gym's scenes).
 

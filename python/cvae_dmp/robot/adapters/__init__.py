@@ -7,6 +7,8 @@ env name                  adapter             gymnasium id
 ``push``                  TableAdapter        cvae_dmp/Push-v0
 ``pick_place``            TableAdapter        cvae_dmp/PickPlace-v0
 ``pick_place_wall``       TableAdapter        cvae_dmp/PickPlaceWall-v0
+``reach_obstacle``        TableAdapter        cvae_dmp/ReachObstacle-v0
+``pick_place_obstacle``   TableAdapter        cvae_dmp/PickPlaceObstacle-v0
 ``panda-reach``           PandaGymAdapter     PandaReach-v3
 ``panda-push``            PandaGymAdapter     PandaPush-v3
 ``panda-pick-place``      PandaGymAdapter     PandaPickAndPlace-v3
@@ -16,7 +18,8 @@ env name                  adapter             gymnasium id
 :data:`GROUPS` names sets of env names recorded together: ``mt10`` and ``mt50``, the ten and
 the fifty Meta-World tasks (``cvae-dmp demos --env mt50``); :data:`DIFFICULTY` splits MT50
 into its ``easy``, ``medium``, ``hard`` and ``very-hard`` groups; :func:`expand` turns a name
-into its env names.
+into its env names; :func:`skill_env` names the env whose demonstrations teach an env's
+skill (an obstacle scene's is its plain task's).
 
 >>> adapter, task = resolve("panda-push")
 >>> env = adapter.make(task)
@@ -50,6 +53,7 @@ __all__ = [
     "environments",
     "expand",
     "resolve",
+    "skill_env",
 ]
 
 _TABLE, _PANDA, _METAWORLD = TableAdapter(), PandaGymAdapter(), MetaWorldAdapter()
@@ -106,3 +110,18 @@ def expand(env_name: str) -> tuple[str, ...]:
             f"env: expected one of {list(ENV_NAMES)} or a group {list(GROUPS)}, got {env_name!r}"
         )
     return (env_name,)
+
+
+def skill_env(env_name: str) -> str:
+    """The env name whose demonstrations teach ``env_name``'s skill: itself, or the plain
+    task of a variant the demonstrations never show
+    (:meth:`~cvae_dmp.robot.adapters.Adapter.skill_task`).
+
+    Raises
+    ------
+    ValueError
+        For an unknown name; the message lists the valid ones.
+    """
+    adapter, task = resolve(env_name)
+    skill = adapter.skill_task(task)
+    return next(name for name, (a, t) in ADAPTERS.items() if a is adapter and t == skill)

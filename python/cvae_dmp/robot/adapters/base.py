@@ -131,8 +131,20 @@ class Adapter(abc.ABC):
             without an object, the goal); ``"goal"`` (3,) the desired goal. Where the arm
             follows a commanded point with a lag of its own (Meta-World's mocap hand), also
             ``"setpoint"`` (3,), that point in the end effector's coordinates: the
-            demonstrations record it, and :meth:`action` moves it.
+            demonstrations record it, and :meth:`action` moves it. Where the scene has a
+            static box in the way (an obstacle scene), also ``"obstacle"`` (6,): its centre
+            and half extents.
         """
+
+    def skill_task(self, task: str) -> str:
+        """The demonstrated task whose skill plays ``task``: the task itself, or for a
+        variant the demonstrations never show (an obstacle scene), the task it varies."""
+        return task
+
+    def collided(self, info: dict) -> bool:
+        """Whether the arm or its object has touched an obstacle by the step that returned
+        ``info`` (``info["collision"]``; False in a scene without one)."""
+        return bool(info.get("collision", False))
 
     @abc.abstractmethod
     def action(self, entries: dict[str, np.ndarray], target: np.ndarray, grip: float) -> np.ndarray:

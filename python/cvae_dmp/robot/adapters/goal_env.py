@@ -31,11 +31,13 @@ class GoalEnvAdapter(Adapter):
     """Reads and drives environments with panda-gym's observation layout.
 
     Subclasses set ``family``, ``TASKS`` (task name -> gymnasium id), ``SCALE`` (metres per
-    action unit) and implement :meth:`make` and :meth:`_register`. The arm is panda-gym's
-    Panda (:data:`~cvae_dmp.robot.workspace.PANDA`).
+    action unit), where they have any ``VARIANTS`` (a task the demonstrations do not show
+    -> the task whose skill plays it), and implement :meth:`make` and :meth:`_register`.
+    The arm is panda-gym's Panda (:data:`~cvae_dmp.robot.workspace.PANDA`).
     """
 
     TASKS: ClassVar[Mapping[str, str]]
+    VARIANTS: ClassVar[Mapping[str, str]] = {}
     SCALE: float
     workspace = PANDA
 
@@ -55,6 +57,10 @@ class GoalEnvAdapter(Adapter):
             raise ValueError(f"task: {self.family} has {list(self.TASKS)}, not {task!r}")
         return self.TASKS[task]
 
+    def skill_task(self, task: str) -> str:
+        """The task whose skill plays ``task`` (:attr:`VARIANTS`, else the task itself)."""
+        return self.VARIANTS.get(task, task)
+
     def max_steps(self, task: str) -> int:
         """The registered ``max_episode_steps`` of the task's gymnasium id."""
         self._register()
@@ -65,7 +71,8 @@ class GoalEnvAdapter(Adapter):
 
         Besides the entries of :meth:`Adapter.read` it returns ``"free_gripper"`` (1,):
         1.0 where the action has a gripper component, else 0.0 (the layout, for
-        :meth:`action`). A blocked gripper reads as closed (0).
+        :meth:`action`), and ``"obstacle"`` where the observation has that key. A blocked
+        gripper reads as closed (0).
 
         Raises
         ------
@@ -81,13 +88,16 @@ class GoalEnvAdapter(Adapter):
         n_robot, free, has_object = _LAYOUTS[observation.size]
         goal = np.asarray(obs["desired_goal"], dtype=np.float64).copy()
         width = observation[6] / MAX_WIDTH if free else 0.0
-        return {
+        entries = {
             "ee": observation[:3].copy(),
             "gripper": np.array([np.clip(width, 0.0, 1.0)]),
             "object": observation[n_robot : n_robot + 3].copy() if has_object else goal.copy(),
             "goal": goal,
             "free_gripper": np.array([float(free)]),
         }
+        if "obstacle" in obs:
+            entries["obstacle"] = np.asarray(obs["obstacle"], dtype=np.float64).copy()
+        return entries
 
     def action(self, entries: dict[str, np.ndarray], target: np.ndarray, grip: float) -> np.ndarray:
         """The displacement towards ``target`` and, for a free gripper, -1 (close the

@@ -7,6 +7,8 @@ id                             task                                        steps
 ``cvae_dmp/Push-v0``           push the cube to a goal (within 0.05 m)     50
 ``cvae_dmp/PickPlace-v0``      bring the cube to a goal, maybe in the air  50
 ``cvae_dmp/PickPlaceWall-v0``  carry the cube over a wall to a goal        50
+``cvae_dmp/ReachObstacle-v0``  reach, a box between the hand and the cube  50
+``cvae_dmp/PickPlaceObstacle-v0``  pick and place, a box on the way        50
 =============================  ==========================================  ===========
 
 ``gymnasium.make("cvae_dmp/Push-v0")`` builds one once this package is imported.
@@ -25,10 +27,13 @@ from cvae_dmp.robot.envs.table import (
     N_SUBSTEPS,
     TIMESTEP,
     WALL_HALF,
+    ObstacleScene,
     PickPlaceEnv,
+    PickPlaceObstacleEnv,
     PickPlaceWallEnv,
     PushEnv,
     ReachEnv,
+    ReachObstacleEnv,
     TableEnv,
 )
 
@@ -42,10 +47,13 @@ __all__ = [
     "N_SUBSTEPS",
     "TIMESTEP",
     "WALL_HALF",
+    "ObstacleScene",
     "PickPlaceEnv",
+    "PickPlaceObstacleEnv",
     "PickPlaceWallEnv",
     "PushEnv",
     "ReachEnv",
+    "ReachObstacleEnv",
     "TableEnv",
 ]
 
@@ -55,6 +63,8 @@ ENV_IDS: dict[str, tuple[str, type[TableEnv], int]] = {
     "push": ("cvae_dmp/Push-v0", PushEnv, MAX_STEPS),
     "pick_place": ("cvae_dmp/PickPlace-v0", PickPlaceEnv, MAX_STEPS),
     "pick_place_wall": ("cvae_dmp/PickPlaceWall-v0", PickPlaceWallEnv, MAX_STEPS),
+    "reach_obstacle": ("cvae_dmp/ReachObstacle-v0", ReachObstacleEnv, MAX_STEPS),
+    "pick_place_obstacle": ("cvae_dmp/PickPlaceObstacle-v0", PickPlaceObstacleEnv, MAX_STEPS),
 }
 
 for _id, _cls, _limit in ENV_IDS.values():

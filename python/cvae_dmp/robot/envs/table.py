@@ -1,4 +1,5 @@
-"""Goal-conditioned table-top environments in PyBullet: reach, push, pick-and-place.
+"""Goal-conditioned table-top environments in PyBullet: reach, push, pick-and-place, and
+reach and pick-and-place past an obstacle.
 
 A Franka Panda from ``pybullet_data`` (the paper's Baxter is not shipped there) stands at
 ``(-0.6, 0, 0)`` next to a table whose top is the plane ``z = 0``; a 4 cm cube lies on it.
@@ -37,10 +38,13 @@ __all__ = [
     "CUBE_MASS",
     "FINGER_DEPTH",
     "WALL_HALF",
+    "ObstacleScene",
     "PickPlaceEnv",
+    "PickPlaceObstacleEnv",
     "PickPlaceWallEnv",
     "PushEnv",
     "ReachEnv",
+    "ReachObstacleEnv",
     "TableEnv",
 ]
 
@@ -405,3 +409,104 @@ class PickPlaceWallEnv(TableEnv):
         x = self.np_random.uniform(-_RANGE, _RANGE, size=2)
         y = self.np_random.uniform(self.CLEARANCE, _RANGE, size=2) * np.array([side, -side])
         return np.array([x[0], y[0], CUBE_HALF]), np.array([x[1], y[1], CUBE_HALF])
+
+
+class ObstacleScene:
+    """A static box across the straight path of the task, none of which its demonstrations
+    saw (mixed in before the task's environment class).
+
+    Each reset draws the box after the task's cube and goal (redrawn until the straight
+    path, :meth:`_path`, is at least ``MIN_PATH`` long in the plane): half extents in the
+    plane in ``HALF_XY``, a height in ``HEIGHT`` (4-12 cm), its centre on the path, standing
+    on the table (``STANDING``) or where the path is, its footprint at least ``CLEAR`` from
+    the path's end and ``START_CLEAR`` from its start. The observation
+    gains ``"obstacle"`` (6,): the box's centre and half extents. ``info["collision"]``
+    says whether the arm or the cube has touched the box since the reset (PyBullet's
+    contact points).
+    """
+
+    HALF_XY = (0.02, 0.04)
+    HEIGHT = (0.04, 0.12)
+    CLEAR = 0.08
+    START_CLEAR = 0.08
+    MIN_PATH = 0.28
+    STANDING = True
+
+    obstacle: int | None = None
+    box = np.zeros(6)
+    collided = False
+
+    def _path(self, cube: np.ndarray, goal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """The start and the end (3,) of the straight path the box stands across."""
+        raise NotImplementedError
+
+    def _sample_scene(self) -> tuple[np.ndarray, np.ndarray]:
+        for _ in range(1000):
+            cube, goal = super()._sample_scene()
+            start, end = self._path(cube, goal)
+            if np.linalg.norm(end[:2] - start[:2]) >= self.MIN_PATH:
+                return cube, goal
+        raise RuntimeError(f"no scene with a path of {self.MIN_PATH} m in 1000 draws")
+
+    def _draw_box(self, cube: np.ndarray, goal: np.ndarray) -> np.ndarray:
+        """Centre and half extents (6,) of a box across the path, clear of its ends."""
+        start, end = self._path(cube, goal)
+        length = float(np.linalg.norm(end[:2] - start[:2]))
+        half = np.append(self.np_random.uniform(*self.HALF_XY, size=2), 0.0)
+        half[2] = self.np_random.uniform(*self.HEIGHT) / 2.0
+        radius = float(np.hypot(half[0], half[1]))
+        low, high = self.START_CLEAR + radius, length - self.CLEAR - radius
+        centre = start + self.np_random.uniform(low, max(low, high)) / length * (end - start)
+        centre[2] = half[2] if self.STANDING else max(centre[2], half[2])
+        return np.concatenate([centre, half])
+
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        """The task's reset, then a new box across its path (see the class)."""
+        if self.obstacle is not None:  # the saved scene has no box: restore it without one
+            self.sim.removeBody(self.obstacle)
+            self.obstacle = None
+        info = super().reset(seed=seed, options=options)[1]
+        self.box = self._draw_box(self.cube_position(), self.goal)
+        shape = self.sim.createCollisionShape(pybullet.GEOM_BOX, halfExtents=self.box[3:])
+        look = self.sim.createVisualShape(
+            pybullet.GEOM_BOX, halfExtents=self.box[3:], rgbaColor=[0.5, 0.5, 0.9, 1.0]
+        )
+        self.obstacle = self.sim.createMultiBody(0.0, shape, look, self.box[:3])
+        self.collided = False
+        return self._obs(), {**info, "collision": False}
+
+    def _obs(self) -> dict[str, np.ndarray]:
+        return {**super()._obs(), "obstacle": self.box.astype(np.float32)}
+
+    def step(self, action: np.ndarray):
+        """The task's step; ``info["collision"]``: whether the arm or the cube has touched
+        the box since the reset."""
+        obs, reward, terminated, truncated, info = super().step(action)
+        for body in (self.robot, self.cube):
+            self.collided |= bool(self.sim.getContactPoints(self.obstacle, body))
+        return obs, reward, terminated, truncated, {**info, "collision": self.collided}
+
+
+class ReachObstacleEnv(ObstacleScene, ReachEnv):
+    """Reach, with a box on the straight line from the hand's start (20 cm above the table)
+    to the touch point on the cube, held there (no box on the table would meet a hand that
+    travels high and comes down onto the cube, as the demonstrations do)."""
+
+    HALF_XY = (0.02, 0.03)
+    CLEAR = 0.06
+    START_CLEAR = 0.06
+    MIN_PATH = 0.21
+    STANDING = False
+
+    def _path(self, cube: np.ndarray, goal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return self.ee_position(), goal
+
+
+class PickPlaceObstacleEnv(ObstacleScene, PickPlaceEnv):
+    """Pick and place, with a box between the cube and the goal; the goal lies on the table
+    (a cube carried low, as the demonstrations carry it, meets the box)."""
+
+    P_TABLE = 1.0
+
+    def _path(self, cube: np.ndarray, goal: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return cube, goal
