@@ -78,6 +78,9 @@ METHODS = (
     "straight-line-waypoints",
 )
 
+#: The methods whose strokes come from the model.
+_MODEL_METHODS = ("model", "model-unaware", "straight-line-via")
+
 Entries = Mapping[str, np.ndarray]
 
 #: How far (m) the fine-tuned strokes keep the hand from an obstacle, on every side: a
@@ -445,10 +448,6 @@ def plan_strokes(
     if method in ("model", "straight-line-via"):
         strokes, clear = _avoiding(model, generated, scenes, method)
     return Plan(tuple(strokes), ends, clear)
-
-
-#: The methods whose strokes come from the model.
-_MODEL_METHODS = ("model", "model-unaware", "straight-line-via")
 
 
 def _avoiding(
