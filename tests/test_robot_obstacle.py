@@ -10,7 +10,13 @@ from cvae_dmp.model import ModelConfig
 from cvae_dmp.robot.adapters import resolve, skill_env
 from cvae_dmp.robot.demos import record_many
 from cvae_dmp.robot.episodes import Episode, play, read_scenes
-from cvae_dmp.robot.runner import family_of, run_methods
+from cvae_dmp.robot.runner import (
+    ALL_METHODS,
+    OBSTACLE_METHODS,
+    family_of,
+    methods_of,
+    run_methods,
+)
 from cvae_dmp.robot.skills import (
     AVOID_CLEARANCE,
     Skill,
@@ -119,6 +125,8 @@ def test_the_model_bends_its_strokes_out_of_the_box(model, env):
 def test_obstacle_scenes_play_the_plain_tasks_skills_and_count_collisions(model):
     assert skill_env("pick_place_obstacle") == "pick_place"
     assert family_of("reach_obstacle") == "table"
+    assert methods_of("reach_obstacle") == ALL_METHODS + OBSTACLE_METHODS
+    assert methods_of("reach") == ALL_METHODS
     results = run_methods(
         "reach_obstacle", ["model-unaware", "scripted"], 2, SEEDS[2], model, workers=1
     )

@@ -31,7 +31,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         runs the command (as for the other ``cvae-dmp`` subcommands).
     """
     from cvae_dmp.robot.adapters import DIFFICULTY, ENV_NAMES, GROUPS
-    from cvae_dmp.robot.runner import ALL_METHODS
+    from cvae_dmp.robot.runner import ALL_METHODS, OBSTACLE_METHODS
 
     parser = subparsers.add_parser(
         "robot",
@@ -69,8 +69,9 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         "--method",
         nargs="+",
         default=["model"],
-        choices=(*ALL_METHODS, "all"),
-        help="what makes the strokes (several, or all: side by side on the same seeds)",
+        choices=(*ALL_METHODS, *OBSTACLE_METHODS, "all"),
+        help="what makes the strokes (several, or all: side by side on the same seeds; in an "
+        "obstacle scene also model-unaware and straight-line-via)",
     )
     parser.add_argument(
         "--episodes",
@@ -121,11 +122,12 @@ def run(args: argparse.Namespace) -> dict:
     from cvae_dmp._files import write_atomically
     from cvae_dmp.model import CVAEDMP
     from cvae_dmp.robot.adapters import DIFFICULTY, GROUPS, expand
-    from cvae_dmp.robot.runner import ALL_METHODS, run_group, run_methods
+    from cvae_dmp.robot.runner import ALL_METHODS, methods_of, run_group, run_methods
 
-    methods = list(ALL_METHODS) if "all" in args.method else list(dict.fromkeys(args.method))
     expand(args.env)
     group = args.env in GROUPS
+    every = ALL_METHODS if group else methods_of(args.env)
+    methods = list(every) if "all" in args.method else list(dict.fromkeys(args.method))
     if args.tasks and not group:
         raise ValueError(f"--tasks: only with a group --env ({', '.join(GROUPS)})")
     if args.group and args.env != "mt50":

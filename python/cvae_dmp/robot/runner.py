@@ -62,9 +62,11 @@ __all__ = [
     "ALL_METHODS",
     "DEMO_SEED",
     "FAMILY_ENVS",
+    "OBSTACLE_METHODS",
     "SKILL_TRAINING",
     "family_of",
     "fit_skills",
+    "methods_of",
     "paths_figure",
     "run_episodes",
     "run_group",
@@ -78,8 +80,6 @@ __all__ = [
 #: Every method of ``cvae-dmp robot --method``, the learned model first.
 ALL_METHODS = (
     "model",
-    "model-unaware",
-    "straight-line-via",
     "zero-force",
     "straight-line",
     "single-demo",
@@ -87,6 +87,9 @@ ALL_METHODS = (
     "straight-line-waypoints",
     "scripted",
 )
+#: The rows of an obstacle scene besides :data:`ALL_METHODS` (in a scene without an obstacle
+#: they plan as ``model`` and ``straight-line-waypoints``).
+OBSTACLE_METHODS = ("model-unaware", "straight-line-via")
 #: Demonstrations are recorded on seeds from here on; evaluated seeds must lie below.
 DEMO_SEED = 100_000
 #: The environments whose tasks one model learns together, by family: ours, panda-gym's,
@@ -260,6 +263,14 @@ def fit_skills(
     return CVAEDMP(config, dmp=dmp).fit(strokes, progress=progress)
 
 
+def methods_of(env: str) -> tuple[str, ...]:
+    """Every method worth running on ``env`` (``--method all``): :data:`ALL_METHODS`, and
+    :data:`OBSTACLE_METHODS` where the env is a variant its skill's demonstrations never show
+    (an obstacle scene)."""
+    adapter, task = resolve(env)
+    return ALL_METHODS + (OBSTACLE_METHODS if adapter.skill_task(task) != task else ())
+
+
 def family_of(env: str) -> str:
     """The family of :data:`FAMILY_ENVS` that holds an env name.
 
@@ -292,7 +303,7 @@ def run_methods(
     env, episodes, seed, progress, specs, workers
         As for :func:`run_episodes`.
     methods : sequence of str
-        Of :data:`ALL_METHODS`.
+        Of :data:`ALL_METHODS` and :data:`OBSTACLE_METHODS`.
     model : CVAEDMP, optional
         Trained once (:func:`train_skills` with ``model_seed``, ``context`` and ``specs``)
         when needed and not given.
@@ -529,7 +540,7 @@ def run_episodes(
         default). Every method but ``scripted`` needs it: its demonstrations give the
         waypoints, grips and pace.
     method : str
-        One of :data:`ALL_METHODS`.
+        One of :data:`ALL_METHODS` and :data:`OBSTACLE_METHODS`.
     render_dir : str or Path, optional
         Write ``paths.png``, the executed end-effector paths, and ``<method>.gif``, the
         camera frames of the first episode, there.
@@ -576,9 +587,10 @@ def _check_run(
     """Raise ValueError for bad methods, counts or seeds, before any long work; build and
     close an environment of the family (a missing package, Meta-World or panda-gym, fails
     in one line), and check that its frames can be rendered where asked for."""
-    unknown = [m for m in methods if m not in ALL_METHODS]
+    known = (*ALL_METHODS, *OBSTACLE_METHODS)
+    unknown = [m for m in methods if m not in known]
     if unknown or not methods:
-        raise ValueError(f"methods: expected some of {list(ALL_METHODS)}, got {list(methods)}")
+        raise ValueError(f"methods: expected some of {list(known)}, got {list(methods)}")
     if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
         raise ValueError(f"episodes: expected an integer >= 1, got {episodes!r}")
     if adapter.max_episodes is not None and episodes > adapter.max_episodes:
