@@ -45,14 +45,7 @@ def test_resolve_names_families_and_rejects_unknown():
     for name in PYBULLET_ENVS:
         adapter, task = resolve(name)
         panda = name.startswith("panda")
-        ours = (
-            "reach",
-            "push",
-            "pick_place",
-            "pick_place_wall",
-            "reach_obstacle",
-            "pick_place_obstacle",
-        )
+        ours = tuple(n for n in PYBULLET_ENVS if not n.startswith("panda"))
         assert adapter.tasks() == (ours[:3] if panda else ours)
         assert task in adapter.tasks()
         assert adapter.family == ("panda" if panda else "table")

@@ -723,15 +723,15 @@ class CVAEDMP:
         size = len(positions)
         via_points = real_array(via_points, "via_points")
         via, far = None, np.zeros(size, dtype=bool)
-        if via_points.size or via_times is not None or not avoid:
+        if via_points.size == 0 and via_times is None and not avoid:
+            raise ShapeError("via_points, avoid: expected at least one via-point or box")
+        if via_points.size or via_times is not None:
             if via_times is not None:
                 via_times = real_array(via_times, "via_times")
             if np.ndim(via_points) == 3:
                 via_points = np.tile(via_points, (n_blocks, 1, 1))
             if via_times is not None and np.ndim(via_times) == 2:
                 via_times = np.tile(via_times, (n_blocks, 1))
-            if via_points.size == 0 and not avoid:
-                raise ShapeError("via_points, avoid: expected at least one via-point or box")
             via = ViaPoints.make(via_points, via_times, size, self.dmp)
             distance = via.distance(torch.from_numpy(positions)).numpy()
             far = (distance > self.config.max_via_distance).any(1)

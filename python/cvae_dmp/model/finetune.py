@@ -239,9 +239,11 @@ class Obstacles:
                 f"widths {sorted(widths)}"
             )
         centres = torch.tensor([box.centre for box in boxes], dtype=torch.float64)
-        half = torch.tensor([[h + box.margin for h in box.half_extents] for box in boxes])
+        half = torch.tensor(
+            [[h + box.margin for h in box.half_extents] for box in boxes], dtype=torch.float64
+        )
         shape = (size, *centres.shape)
-        return cls(centres.expand(shape), half.to(torch.float64).expand(shape))
+        return cls(centres.expand(shape), half.expand(shape))
 
     def depth(self, y: torch.Tensor) -> torch.Tensor:
         """Depths of the samples of ``y`` ``(n, L, d)`` in the grown boxes: (n, M, L)."""

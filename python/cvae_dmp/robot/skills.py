@@ -459,9 +459,10 @@ def _avoiding(
     straight lines through their via-points: a list of (n, L, 4), one per stroke; and
     :attr:`Plan.clear` (None where no scene has an obstacle)."""
     strokes = [g.positions.copy() for g in generated]
-    clear = np.ones(len(scenes), dtype=bool)
+    clear, any_boxes = np.ones(len(scenes), dtype=bool), False
     for i, entries in enumerate(scenes):
         boxes = obstacle_boxes(entries)
+        any_boxes = any_boxes or bool(boxes)
         if not boxes:
             if method == "straight-line-via":  # no via-points: the straight line to the end
                 for stroke in strokes:
@@ -481,7 +482,7 @@ def _avoiding(
             if method == "straight-line-via":
                 tuned = _through(result.initial[j], tuned, boxes)
             strokes[j][i] = tuned
-    return strokes, clear if any(obstacle_boxes(e) for e in scenes) else None
+    return strokes, clear if any_boxes else None
 
 
 def _through(initial: np.ndarray, tuned: np.ndarray, boxes: Sequence[Box]) -> np.ndarray:

@@ -465,7 +465,7 @@ class ObstacleScene:
         if self.obstacle is not None:  # the saved scene has no box: restore it without one
             self.sim.removeBody(self.obstacle)
             self.obstacle = None
-        info = super().reset(seed=seed, options=options)[1]
+        obs, info = super().reset(seed=seed, options=options)
         self.box = self._draw_box(self.cube_position(), self.goal)
         shape = self.sim.createCollisionShape(pybullet.GEOM_BOX, halfExtents=self.box[3:])
         look = self.sim.createVisualShape(
@@ -473,7 +473,7 @@ class ObstacleScene:
         )
         self.obstacle = self.sim.createMultiBody(0.0, shape, look, self.box[:3])
         self.collided = False
-        return self._obs(), {**info, "collision": False}
+        return {**obs, "obstacle": self.box.astype(np.float32)}, {**info, "collision": False}
 
     def _obs(self) -> dict[str, np.ndarray]:
         return {**super()._obs(), "obstacle": self.box.astype(np.float32)}
