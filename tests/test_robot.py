@@ -18,7 +18,14 @@ from cvae_dmp.robot.adapters import resolve
 from cvae_dmp.robot.demos import MOVED, REST_SPEED, motion_onset, record_many, run_episode
 from cvae_dmp.robot.executor import Executor
 from cvae_dmp.robot.runner import ALL_METHODS, run_episodes, run_methods
-from cvae_dmp.robot.skills import METHODS, Skill, plan_strokes, scene_frame, split_strokes
+from cvae_dmp.robot.skills import (
+    METHODS,
+    Skill,
+    plan_strokes,
+    scene_frame,
+    split_strokes,
+    world_strokes,
+)
 from cvae_dmp.robot.tasks import SPECS, TaskSpec, Waypoint, spec_for
 from cvae_dmp.robot.workspace import Workspace
 
@@ -183,12 +190,13 @@ def test_split_strokes_cuts_each_demo_at_its_events(demos, strokes):
         "pick_place:2",
     )
     assert strokes.trajectories.shape == (3 * 6, demos.n_steps, 4)
+    world = world_strokes(strokes)
     for task in ("push", "pick_place"):
         names = spec_for(task).stroke_names()
         rows = [np.flatnonzero(strokes.labels == strokes.task_index(n)) for n in names]
         originals = demos.trajectories[demos.labels == demos.task_index(task)]
         for i, demo in enumerate(originals):
-            chain = [strokes.trajectories[r[i]] for r in rows]
+            chain = [world[r[i]] for r in rows]
             np.testing.assert_allclose(chain[0][0], demo[0], atol=1e-12)
             np.testing.assert_allclose(chain[-1][-1], demo[-1], atol=1e-12)
             for before, after in itertools.pairwise(chain):
@@ -206,6 +214,26 @@ def test_split_strokes_cuts_each_demo_at_its_events(demos, strokes):
         np.testing.assert_array_equal(stroke[:-last_tick, 3], 0.0)
     assert grasp[:, :, 3].max() < 0.5
     np.testing.assert_array_equal(closing[:, -1, 3], 1.0)
+
+
+def test_strokes_are_kept_in_their_spec_frame(demos, strokes):
+    # push's offsets and strokes lie in the frame of its cube-to-goal line: each stroke is
+    # its world stroke turned about the vertical by minus that line's heading; reach has no
+    # axis, so its strokes are the world's
+    world = world_strokes(strokes)
+    heading = strokes.context["heading"][:, 0]
+    line = strokes.context["goal"] - strokes.context["object"]
+    push = np.isin(strokes.labels, [strokes.task_index(n) for n in ("push:0", "push:1")])
+    np.testing.assert_allclose(heading[push], np.arctan2(line[push, 1], line[push, 0]))
+    reach = strokes.labels == strokes.task_index("reach")
+    np.testing.assert_array_equal(heading[reach], 0.0)
+    np.testing.assert_array_equal(strokes.trajectories[reach], world[reach])
+    c, s = np.cos(heading[push]), np.sin(heading[push])
+    along = c[:, None] * world[push, :, 0] + s[:, None] * world[push, :, 1]
+    across = -s[:, None] * world[push, :, 0] + c[:, None] * world[push, :, 1]
+    np.testing.assert_allclose(strokes.trajectories[push, :, 0], along, atol=1e-12)
+    np.testing.assert_allclose(strokes.trajectories[push, :, 1], across, atol=1e-12)
+    np.testing.assert_array_equal(strokes.trajectories[push, :, 2:], world[push, :, 2:])
 
 
 def test_split_strokes_rejects_demos_without_context(demos):
@@ -487,6 +515,40 @@ def test_the_executor_keeps_its_targets_within_the_workspace(model):
     assert farthest[None] > reach.reach + 0.01  # the targets leave the workspace
     assert farthest[reach] <= reach.reach + 1e-12  # unless it is given
     np.testing.assert_allclose(reach.clamp(np.array([0.5, 0.0, 0.3])), [-0.05, 0.0, 0.3])
+
+
+def test_the_executor_plays_every_stroke_as_planned_from_rest(model):
+    # Each planned stroke is a rollout from rest whose force reproduces it from rest only: a
+    # hand that follows exactly is sent along every stroke of the chain, sample for sample
+    # (handing a stroke's final velocity on to the next would bend the next off its plan).
+    _, scene, chain, executor = _executor(model, "model", "pick_place")
+    entries = dict(scene)
+    played = [[] for _ in chain]
+    while not executor.done:
+        target, _ = executor(entries)
+        played[executor.stroke].append(target)
+        entries = {**entries, "ee": target}
+    assert len(chain) > 1
+    for stroke, targets in zip(chain, played, strict=True):
+        distance = np.linalg.norm(stroke[None, :, :3] - np.array(targets)[:, None], axis=2)
+        assert distance.min(1).max() < 1e-9
+
+
+def test_a_played_stroke_holds_until_the_hand_arrives_but_not_forever(model):
+    def second_stroke_begins(hand_at: int) -> int:
+        """The tick at which the second stroke begins, the hand held at sample ``hand_at``
+        of the first (the phase never waits: a lag of 10 m)."""
+        settings = {"lag": 10.0, "arrive": 0.02, "arrive_patience": 5}
+        _, scene, chain, executor = _executor(model, "model", "pick_place", **settings)
+        hand = {**scene, "ee": chain[0][hand_at, :3]}
+        ticks = int(executor.ticks[0]) + 20
+        return next(t for t in range(ticks) if executor(hand) and executor.stroke == 1)
+
+    _, _, chain, _ = _executor(model, "model", "pick_place")
+    assert np.linalg.norm(chain[0][-1, :3] - chain[0][0, :3]) > 0.02
+    # a hand at the first stroke's end lets the second begin once the first is played; a
+    # hand that never leaves its start holds the first at its end, `arrive_patience` ticks
+    assert second_stroke_begins(0) == second_stroke_begins(-1) + 5
 
 
 def test_the_executor_waits_for_a_lagging_arm_but_not_forever(model):

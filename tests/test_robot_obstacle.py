@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from cvae_dmp import CVAEDMP, DMPConfig, box_penetration
-from cvae_dmp.model import ModelConfig
+from cvae_dmp.model import Box, ModelConfig
 from cvae_dmp.robot.adapters import resolve, skill_env
 from cvae_dmp.robot.demos import record_many
 from cvae_dmp.robot.episodes import Episode, play, read_scenes
@@ -20,16 +20,22 @@ from cvae_dmp.robot.runner import (
 from cvae_dmp.robot.skills import (
     AVOID_CLEARANCE,
     Skill,
+    _box_turned,
     obstacle_boxes,
     plan_strokes,
+    scene_frame,
     split_strokes,
 )
-from cvae_dmp.robot.tasks import SPECS, spec_for
+from cvae_dmp.robot.tasks import SPECS, TaskSpec, spec_for
 from cvae_dmp.robot.teacher import teacher_policy
 
 #: Seeds of the tests: neither the tuning seeds (>= 1000), nor the reported, nor the demos'.
 SEEDS = (20000, 20001, 20002)
-SCENES = {"reach_obstacle": "reach", "pick_place_obstacle": "pick_place"}
+SCENES = {
+    "reach_obstacle": "reach",
+    "pick_place_obstacle": "pick_place",
+    "panda-pick-place-obstacle": "pick_place",
+}
 
 
 @pytest.fixture(scope="module")
@@ -59,7 +65,7 @@ def test_the_box_stands_across_the_path_clear_of_its_ends(env):
         offset = centre[:2] - start[:2]
         along = float(offset @ line) / float(line @ line)
         assert 0 < along < 1
-        np.testing.assert_allclose(offset, along * line, atol=1e-12)
+        np.testing.assert_allclose(offset, along * line, atol=1e-7)  # float32 observations
 
 
 @pytest.mark.parametrize("env", list(SCENES))
@@ -111,7 +117,7 @@ def test_the_model_bends_its_strokes_out_of_the_box(model, env):
                 np.testing.assert_allclose(stroke[i, [0, -1]], plain[i, [0, -1]], atol=1e-6)
             before = box_penetration(plain[i], [box.centre], grown).max()
             after = box_penetration(bent[i], [box.centre], grown).max()
-            if before == 0:  # a stroke clear of the box is left as it was
+            if before <= model.config.finetune_tolerance:  # clear of it: left as it was
                 np.testing.assert_array_equal(bent[i], plain[i])
                 continue
             entered += 1
@@ -134,3 +140,25 @@ def test_obstacle_scenes_play_the_plain_tasks_skills_and_count_collisions(model)
     assert unaware["collisions"] == sum(r["collision"] for r in unaware["episodes"])
     assert told["collisions"] == 0 and told["clear_success_rate"] == told["success_rate"]
     assert unaware["clear_success_rate"] <= unaware["success_rate"]
+
+
+@pytest.mark.parametrize("heading", [0.0, 0.4, -1.2, np.pi / 2, 2.8])
+def test_a_box_in_a_turned_spec_frame_holds_the_grown_world_box(heading):
+    # strokes planned in a spec frame turned about the vertical keep out of the axis-aligned
+    # box that holds the world box grown by its margin: every corner of it lies inside,
+    # and a frame without a turn keeps the box as it is
+    box = Box((0.4, -0.1, 0.05), (0.03, 0.05, 0.04), 0.02)
+    entries = {"object": np.zeros(3), "goal": np.array([np.cos(heading), np.sin(heading), 0.0])}
+    frame = scene_frame(entries, TaskSpec("t", axis=("object", "goal")))
+    turned = _box_turned(box, frame.T)
+    assert turned.margin == box.margin
+    grown = np.array(box.half_extents) + box.margin
+    signs = np.array(np.meshgrid([-1, 1], [-1, 1], [-1, 1])).reshape(3, -1).T
+    corners = (np.array(box.centre) + signs * grown) @ frame  # F^T p, row-wise
+    reach = np.array(turned.half_extents) + turned.margin
+    assert (np.abs(corners - np.array(turned.centre)) <= reach + 1e-12).all()
+    # the bound is tight: some corner meets each face
+    np.testing.assert_allclose(np.abs(corners - np.array(turned.centre)).max(0), reach)
+    if heading == 0.0:
+        np.testing.assert_allclose(turned.half_extents, box.half_extents)
+        np.testing.assert_allclose(turned.centre, box.centre)

@@ -29,6 +29,7 @@ PYBULLET_ENVS = (
     "panda-reach",
     "panda-push",
     "panda-pick-place",
+    "panda-pick-place-obstacle",
 )
 
 
@@ -46,7 +47,7 @@ def test_resolve_names_families_and_rejects_unknown():
         adapter, task = resolve(name)
         panda = name.startswith("panda")
         ours = tuple(n for n in PYBULLET_ENVS if not n.startswith("panda"))
-        assert adapter.tasks() == (ours[:3] if panda else ours)
+        assert adapter.tasks() == ((*ours[:3], "pick_place_obstacle") if panda else ours)
         assert task in adapter.tasks()
         assert adapter.family == ("panda" if panda else "table")
         assert adapter.max_steps(task) == 50

@@ -19,8 +19,12 @@ adapter turns it into the environment's action: open or closed for ours and pand
 Meta-World's effort). The phase waits while the arm lags behind the DMP by more than
 :attr:`Executor.lag` (the hand, or its setpoint where the adapter reads one: a mocap hand
 trails its setpoint as the demonstrations' did), at most :attr:`Executor.patience` ticks in
-a row. A stroke played to
-its end hands its state on to the next; after the last the hand holds the (moving) goal.
+a row. A stroke played to its end holds there until the hand itself has arrived (within
+:attr:`Executor.arrive`, at most :attr:`Executor.arrive_patience` ticks): the demonstrators
+closed a grip or turned to the next motion where their hand was, not where a clock said it
+should be. The next stroke then starts from its end position at rest, as it was planned (a
+planned stroke is a DMP rollout from rest, and its force reproduces it from rest only); after
+the last the hand holds the (moving) goal.
 Where the adapter declares its arm's :class:`~cvae_dmp.robot.workspace.Workspace`, the
 hand's targets (and the DMP goal) are kept within it and its strokes no faster than its
 speed. Nothing here depends on the task or the environment family.
@@ -68,6 +72,12 @@ class Executor:
     workspace : Workspace, optional
         Where the arm reaches and how fast it moves (the adapter's): targets beyond it are
         moved within it, and strokes are played no faster than its speed.
+    arrive : float
+        A stroke hands over to the next once the hand (``ee``, not its setpoint) is this
+        close to the stroke's end (m), or after :attr:`arrive_patience` ticks. Chosen on
+        tuning seeds: docs/robot.md.
+    arrive_patience : int
+        Ticks a played stroke holds at its end at most.
     """
 
     def __init__(
@@ -80,6 +90,8 @@ class Executor:
         patience: int = 3,
         drift: float = 0.5,
         workspace: Workspace | None = None,
+        arrive: float = 0.03,
+        arrive_patience: int = 20,
     ) -> None:
         strokes = [np.asarray(s, dtype=np.float64) for s in strokes]
         ends = tuple(range(len(skill.names))) if ends is None else tuple(ends)
@@ -93,6 +105,7 @@ class Executor:
             s[-1] - skill.goal(j, scene, self.frame) for j, s in zip(ends, strokes, strict=True)
         ]
         self.lag, self.patience, self.workspace = float(lag), int(patience), workspace
+        self.arrive, self.arrive_patience = float(arrive), int(arrive_patience)
         begins = (-1, *ends[:-1])
         self.ticks = [
             self._pace(stroke, slice(b + 1, e + 1))
@@ -102,7 +115,7 @@ class Executor:
         self._pushed: np.ndarray | None = None  # the followed object at the last tick
         self.stroke = 0
         self.y, self.z = strokes[0][0].copy(), np.zeros(4)
-        self.k, self.clock, self.waited = 0, 0.0, 0
+        self.k, self.clock, self.waited, self.held = 0, 0.0, 0, 0
         self.path: list[np.ndarray] = []
 
     def _pace(self, stroke: np.ndarray, waypoints: slice) -> float:
@@ -154,6 +167,13 @@ class Executor:
             self.y[:3] += self.drift * float((pushed - self._pushed) @ across) * across
         self._pushed = pushed.copy()
 
+    def _arriving(self, ee: np.ndarray) -> bool:
+        """Whether a played stroke still holds at its end: the hand ``ee`` (3,) is farther
+        than :attr:`arrive` from it, for at most :attr:`arrive_patience` ticks."""
+        far = np.linalg.norm(ee - self._reachable(self.y[:3])) > self.arrive
+        self.held = self.held + 1 if far and self.held < self.arrive_patience else 0
+        return self.held > 0
+
     @property
     def last(self) -> int:
         """Index of the last sample of a stroke."""
@@ -175,7 +195,10 @@ class Executor:
         ee = np.asarray(entries["ee"], dtype=np.float64)
         self.path.append(ee.copy())
         if self.k >= self.last and not self.done:
+            if self._arriving(ee):
+                return self._reachable(self.y[:3]), float(np.clip(self.y[3], 0.0, 1.0))
             self.stroke, self.k, self.clock, self._pushed = self.stroke + 1, 0, 0.0, None
+            self.z = np.zeros(4)
         waypoint = self.ends[self.stroke]
         self._follow(entries, waypoint)
         goal = self.skill.goal(waypoint, entries, self.frame) + self.offsets[self.stroke]

@@ -44,7 +44,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from cvae_dmp.data import Dataset
-from cvae_dmp.robot.skills import _check_context, scene_frame, split_strokes
+from cvae_dmp.robot.skills import _check_context, scene_frame, split_strokes, world_strokes
 from cvae_dmp.robot.tasks import TaskSpec, Waypoint
 
 __all__ = [
@@ -233,7 +233,8 @@ def _geometry(strokes: Dataset, outline: TaskSpec) -> TaskSpec:
     names = outline.stroke_names()
     rows = [strokes.labels == strokes.task_index(name) for name in names]
     order = [np.argsort(strokes.context["demo"][r, 0], kind="stable") for r in rows]
-    ends = [strokes.trajectories[r][o, -1] for r, o in zip(rows, order, strict=True)]
+    world = world_strokes(strokes)
+    ends = [world[r][o, -1] for r, o in zip(rows, order, strict=True)]
     anchors = [name for name in ANCHORS if name in strokes.context]
     scenes = {name: strokes.context[name][rows[0]][order[0]] for name in anchors}
     if not anchors:

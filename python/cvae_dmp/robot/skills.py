@@ -11,7 +11,10 @@ push along a line; carry), which is what a DMP transfers to a new start and goal
 :class:`Skill` learns from such strokes where each one ends relative to its anchor entry
 (in the spec's frame: the world axes, or the horizontal direction between two entries, so the
 offsets carry over to any scene), with which grip, how many control ticks it takes, and how
-fast the hand moves in it at most.
+fast the hand moves in it at most. The strokes themselves are kept in the same frame (turned
+about the vertical by their scene's :func:`scene_frame`, their ``heading`` in the context;
+:func:`world_strokes` turns them back), so a model learns a push's shape along the push,
+whatever its direction in the world, and plans are turned into each new scene's frame.
 :func:`plan_strokes` turns a batch of scenes into the chain of world strokes, by one method
 of the ablation:
 
@@ -64,6 +67,7 @@ __all__ = [
     "scene_frame",
     "split_strokes",
     "top_speed",
+    "world_strokes",
 ]
 
 #: The methods that plan strokes (the ``scripted`` teacher is run without strokes).
@@ -135,6 +139,36 @@ def scene_frame(entries: Entries, spec: TaskSpec) -> np.ndarray:
     return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
 
 
+def _heading(frame: np.ndarray) -> float:
+    """The angle (rad) of a :func:`scene_frame`'s x-axis from the world's."""
+    return float(np.arctan2(frame[1, 0], frame[0, 0]))
+
+
+def _turned(y: np.ndarray, frames: np.ndarray) -> np.ndarray:
+    """Positions ``y`` (n, ..., d >= 3) turned by ``frames`` (n, 3, 3) (a copy; the grip and
+    any dimension past the third are left alone)."""
+    out = np.array(y, dtype=np.float64)
+    out[..., :3] = np.einsum("nij,n...j->n...i", frames, out[..., :3])
+    return out
+
+
+def _frames(headings: np.ndarray) -> np.ndarray:
+    """The :func:`scene_frame` rotations (n, 3, 3) of headings (n,) in radians."""
+    c, s = np.cos(headings), np.sin(headings)
+    frames = np.zeros((len(headings), 3, 3))
+    frames[:, 0, 0], frames[:, 0, 1], frames[:, 1, 0], frames[:, 1, 1] = c, -s, s, c
+    frames[:, 2, 2] = 1.0
+    return frames
+
+
+def world_strokes(strokes: Dataset) -> np.ndarray:
+    """The strokes of :func:`split_strokes` in world axes, ``(S, L, 4)``: turned back from
+    their spec's frame by their ``heading`` context (as they are without one)."""
+    if "heading" not in strokes.context:
+        return strokes.trajectories
+    return _turned(strokes.trajectories, _frames(strokes.context["heading"][:, 0]))
+
+
 def top_speed(strokes: np.ndarray) -> np.ndarray:
     """The largest hand move of each stroke ``(n, L, 4)`` over its whole run, (n,).
 
@@ -183,10 +217,13 @@ def split_strokes(demos: Dataset, specs: Mapping[str, TaskSpec]) -> Dataset:
     Returns
     -------
     Dataset
-        Strokes ``(S, L, 4)``, tasks ``spec.stroke_names()`` in task order, and the context of
+        Strokes ``(S, L, 4)`` in their spec's frame (turned about the vertical by the
+        demonstration's :func:`scene_frame`, about the world's origin; world axes for a spec
+        without an axis), tasks ``spec.stroke_names()`` in task order, and the context of
         their demonstration plus ``ticks`` (S, 1), the stroke's length in control ticks,
-        ``demo`` (S, 1), the demonstration's index among its task's, and ``cut`` (S, 2),
-        where the stroke begins and ends as fractions of its demonstration.
+        ``demo`` (S, 1), the demonstration's index among its task's, ``cut`` (S, 2), where the
+        stroke begins and ends as fractions of its demonstration, and ``heading`` (S, 1), the
+        frame's angle from the world's x-axis (rad; :func:`world_strokes` turns them back).
 
     Raises
     ------
@@ -201,7 +238,7 @@ def split_strokes(demos: Dataset, specs: Mapping[str, TaskSpec]) -> Dataset:
         )
     last = demos.n_steps - 1
     strokes, labels, names, context = [], [], [], {name: [] for name in demos.context}
-    context.update(ticks=[], demo=[], cut=[])
+    context.update(ticks=[], demo=[], cut=[], heading=[])
     for task_index, task in enumerate(demos.task_names):
         if task not in specs:
             raise ValueError(f"demonstrations: no task spec for {task!r}; known: {list(specs)}")
@@ -224,12 +261,16 @@ def split_strokes(demos: Dataset, specs: Mapping[str, TaskSpec]) -> Dataset:
                 stacklevel=2,
             )
         rows, cuts = rows[ordered], cuts[ordered]
+        frames = [
+            scene_frame({key: demos.context[key][i] for key in spec.axis or ()}, spec) for i in rows
+        ]
         for stroke, name in enumerate(spec.stroke_names()):
             label = len(names)
             names.append(name)
             for number, (i, cut) in enumerate(zip(rows, cuts, strict=True)):
                 begin, end = cut[stroke] * last, cut[stroke + 1] * last
-                strokes.append(_cut(demos.trajectories[i], begin, end, demos.n_steps))
+                world = _cut(demos.trajectories[i], begin, end, demos.n_steps)
+                strokes.append(_turned(world[None], frames[number].T[None])[0])
                 labels.append(label)
                 for key, values in demos.context.items():
                     context[key].append(values[i])
@@ -237,6 +278,7 @@ def split_strokes(demos: Dataset, specs: Mapping[str, TaskSpec]) -> Dataset:
                 context["ticks"].append([steps * (cut[stroke + 1] - cut[stroke])])
                 context["demo"].append([float(number)])
                 context["cut"].append([cut[stroke], cut[stroke + 1]])
+                context["heading"].append([_heading(frames[number])])
     return Dataset(
         np.stack(strokes),
         np.array(labels, dtype=np.int64),
@@ -264,7 +306,8 @@ class Skill:
         The median over the demonstrations of each stroke's top speed (m per control
         tick): the executor slows a stroke that would move faster than that.
     demos : ndarray, shape (S, n_demos, L, 4)
-        The demonstrated strokes, for the nearest-demo baseline.
+        The demonstrated strokes in their scene's spec frame (as :func:`split_strokes` keeps
+        them), for the nearest-demo baseline.
     scenes : ndarray, shape (n_demos, 3 S)
         Each demonstration's anchor entries relative to its start.
     """
@@ -302,12 +345,13 @@ class Skill:
                 f"{list(strokes.task_names)} (train it on `cvae-dmp demos` output)"
             )
         _check_context(strokes, (*spec.entries, "ticks", "demo"), spec.task)
-        offsets, grips, ticks, speeds, demos, anchors = [], [], [], [], [], []
+        offsets, grips, ticks, speeds, demos, anchors, starts = [], [], [], [], [], [], []
+        world = world_strokes(strokes)
         for name, waypoint in zip(names, spec.waypoints, strict=True):
             anchor = waypoint.entry
             rows = np.flatnonzero(strokes.labels == strokes.task_index(name))
             rows = rows[np.argsort(strokes.context["demo"][rows, 0], kind="stable")]
-            y = strokes.trajectories[rows]
+            y = world[rows]
             entries = {key: strokes.context[key][rows] for key in spec.entries}
             frames = np.stack(
                 [scene_frame({k: v[i] for k, v in entries.items()}, spec) for i in range(len(y))]
@@ -317,11 +361,12 @@ class Skill:
             durations = strokes.context["ticks"][rows, 0]
             ticks.append(float(np.median(durations)))
             speeds.append(float(np.median(top_speed(y) / np.maximum(durations, 1.0))))
-            demos.append(y)
+            demos.append(strokes.trajectories[rows])
             anchors.append(entries[anchor])
+            starts.append(y[:, 0])
         if len({len(y) for y in demos}) != 1:
             raise ValueError(f"strokes of task {spec.task!r} come from different demonstrations")
-        start = demos[0][:, 0]
+        start = starts[0]
         return cls(
             spec,
             names,
@@ -419,6 +464,8 @@ def plan_strokes(
     n_steps = skill.demos.shape[2]
     dmp = DMPConfig(n_dims=4, n_steps=n_steps, scaling="upright") if model is None else model.dmp
     frames = [scene_frame(entries, skill.spec) for entries in scenes]
+    turn = np.stack(frames)  # (n, 3, 3): the spec's frame of each scene into the world
+    back = turn.transpose(0, 2, 1)
     start = np.stack([np.append(e["ee"], skill.grips[0]) for e in scenes])
     nearest = [skill.nearest_demo(e) for e in scenes]
     last = len(skill.names) - 1
@@ -432,36 +479,42 @@ def plan_strokes(
             y = start[:, None] + t * (goal - start)[:, None]
         elif shape == "zero-force":
             y = rollout(np.zeros((len(scenes), n_steps, 4)), start, goal, dmp)
-        elif shape == "single-demo":
+        elif shape == "single-demo":  # the demo's shape, in the spec's frame
             demos = skill.demos[stroke, nearest]
-            y = rollout(forcing(fit_weights(demos, dmp), dmp, start, goal), start, goal, dmp)
-        else:
+            y0, g = _turned(start, back), _turned(goal, back)
+            y = _turned(rollout(forcing(fit_weights(demos, dmp), dmp, y0, g), y0, g, dmp), turn)
+        else:  # the model's, in the spec's frame
+            y0, g = _turned(start, back), _turned(goal, back)
             generated.append(
-                model.generate(
-                    skill.names[stroke], start, goal, sample=False, context=context or None
-                )
+                model.generate(skill.names[stroke], y0, g, sample=False, context=context or None)
             )
-            y = generated[-1].positions
+            y = _turned(generated[-1].positions, turn)
         strokes.append(y)
         start = y[:, -1]
     clear = None
     if method in ("model", "straight-line-via"):
-        strokes, clear = _avoiding(model, generated, scenes, method)
+        tuned, clear = _avoiding(model, generated, scenes, back, method)
+        strokes = [_turned(y, turn) for y in tuned]
     return Plan(tuple(strokes), ends, clear)
 
 
 def _avoiding(
-    model: CVAEDMP, generated: Sequence[Trajectories], scenes: Sequence[Entries], method: str
+    model: CVAEDMP,
+    generated: Sequence[Trajectories],
+    scenes: Sequence[Entries],
+    back: np.ndarray,
+    method: str,
 ) -> tuple[list[np.ndarray], np.ndarray | None]:
-    """The strokes ``generated`` (one Trajectories of all scenes per stroke) of each scene
-    with an obstacle fine-tuned out of its boxes, all of a scene's strokes in one batch (each
-    keeps its start and end, so the chain holds), or for ``"straight-line-via"`` the
-    straight lines through their via-points: a list of (n, L, 4), one per stroke; and
+    """The strokes ``generated`` (one Trajectories of all scenes per stroke, in each scene's
+    spec frame; ``back`` (n, 3, 3) turns the world into it) of each scene with an obstacle
+    fine-tuned out of its boxes, all of a scene's strokes in one batch (each keeps its start
+    and end, so the chain holds), or for ``"straight-line-via"`` the straight lines through
+    their via-points: a list of (n, L, 4) in the spec frames, one per stroke; and
     :attr:`Plan.clear` (None where no scene has an obstacle)."""
     strokes = [g.positions.copy() for g in generated]
     clear, any_boxes = np.ones(len(scenes), dtype=bool), False
     for i, entries in enumerate(scenes):
-        boxes = obstacle_boxes(entries)
+        boxes = [_box_turned(box, back[i]) for box in obstacle_boxes(entries)]
         any_boxes = any_boxes or bool(boxes)
         if not boxes:
             if method == "straight-line-via":  # no via-points: the straight line to the end
@@ -483,6 +536,14 @@ def _avoiding(
                 tuned = _through(result.initial[j], tuned, boxes)
             strokes[j][i] = tuned
     return strokes, clear if any_boxes else None
+
+
+def _box_turned(box: Box, turn: np.ndarray) -> Box:
+    """The axis-aligned box in a frame turned by ``turn`` (3, 3) about the vertical that
+    holds ``box`` grown by its margin (the same margin; the box itself in world axes)."""
+    grown = np.asarray(box.half_extents) + box.margin
+    half = np.abs(turn) @ grown - box.margin
+    return Box(tuple(turn @ np.asarray(box.centre)), tuple(half), box.margin)
 
 
 def _through(initial: np.ndarray, tuned: np.ndarray, boxes: Sequence[Box]) -> np.ndarray:

@@ -12,6 +12,7 @@ env name                  adapter             gymnasium id
 ``panda-reach``           PandaGymAdapter     PandaReach-v3
 ``panda-push``            PandaGymAdapter     PandaPush-v3
 ``panda-pick-place``      PandaGymAdapter     PandaPickAndPlace-v3
+``panda-pick-place-obstacle``  PandaGymAdapter  cvae_dmp/PandaPickAndPlaceObstacle-v0
 ``assembly-v3``, ... (50)  MetaWorldAdapter    (Meta-World classes)
 ========================  ==================  ====================
 

@@ -1,4 +1,6 @@
-"""panda-gym's environments: PandaReach-v3, PandaPush-v3, PandaPickAndPlace-v3.
+"""panda-gym's environments: PandaReach-v3, PandaPush-v3, PandaPickAndPlace-v3, and
+PandaPickAndPlace-v3's scene with a box in the way (``cvae_dmp/PandaPickAndPlaceObstacle-v0``,
+:mod:`cvae_dmp.robot.envs.panda_obstacle`, played by pick and place's skill).
 
 An episode of a panda-gym environment depends slightly on the episodes run before it in
 the same environment (observations differ by about 1e-7 from the second step, measured
@@ -28,7 +30,9 @@ class PandaGymAdapter(GoalEnvAdapter):
         "reach": "PandaReach-v3",
         "push": "PandaPush-v3",
         "pick_place": "PandaPickAndPlace-v3",
+        "pick_place_obstacle": "cvae_dmp/PandaPickAndPlaceObstacle-v0",
     }
+    VARIANTS: ClassVar[dict[str, str]] = {"pick_place_obstacle": "pick_place"}
     SCALE = 0.05  # panda_gym.envs.robots.panda.Panda.ee_displacement_to_target_arm_angles
 
     def make(self, task: str, render: bool = False) -> gymnasium.Env:
@@ -47,3 +51,5 @@ class PandaGymAdapter(GoalEnvAdapter):
 
     def _register(self) -> None:
         import panda_gym  # noqa: F401  (registers the Panda* ids)
+
+        import cvae_dmp.robot.envs.panda_obstacle  # noqa: F401  (registers the obstacle scene)

@@ -46,6 +46,7 @@ __all__ = [
     "ReachEnv",
     "ReachObstacleEnv",
     "TableEnv",
+    "box_across",
 ]
 
 TIMESTEP = 1.0 / 500.0
@@ -411,6 +412,22 @@ class PickPlaceWallEnv(TableEnv):
         return np.array([x[0], y[0], CUBE_HALF]), np.array([x[1], y[1], CUBE_HALF])
 
 
+def box_across(
+    rng: np.random.Generator, start: np.ndarray, end: np.ndarray, scene: ObstacleScene
+) -> np.ndarray:
+    """Centre and half extents (6,) of a box drawn across the straight path from ``start``
+    to ``end`` (3,) with the sizes and clearances of ``scene`` (an :class:`ObstacleScene`
+    or a class like it: ``HALF_XY``, ``HEIGHT``, ``CLEAR``, ``START_CLEAR``, ``STANDING``)."""
+    length = float(np.linalg.norm(end[:2] - start[:2]))
+    half = np.append(rng.uniform(*scene.HALF_XY, size=2), 0.0)
+    half[2] = rng.uniform(*scene.HEIGHT) / 2.0
+    radius = float(np.hypot(half[0], half[1]))
+    low, high = scene.START_CLEAR + radius, length - scene.CLEAR - radius
+    centre = start + rng.uniform(low, max(low, high)) / length * (end - start)
+    centre[2] = half[2] if scene.STANDING else max(centre[2], half[2])
+    return np.concatenate([centre, half])
+
+
 class ObstacleScene:
     """A static box across the straight path of the task, none of which its demonstrations
     saw (mixed in before the task's environment class).
@@ -450,15 +467,7 @@ class ObstacleScene:
 
     def _draw_box(self, cube: np.ndarray, goal: np.ndarray) -> np.ndarray:
         """Centre and half extents (6,) of a box across the path, clear of its ends."""
-        start, end = self._path(cube, goal)
-        length = float(np.linalg.norm(end[:2] - start[:2]))
-        half = np.append(self.np_random.uniform(*self.HALF_XY, size=2), 0.0)
-        half[2] = self.np_random.uniform(*self.HEIGHT) / 2.0
-        radius = float(np.hypot(half[0], half[1]))
-        low, high = self.START_CLEAR + radius, length - self.CLEAR - radius
-        centre = start + self.np_random.uniform(low, max(low, high)) / length * (end - start)
-        centre[2] = half[2] if self.STANDING else max(centre[2], half[2])
-        return np.concatenate([centre, half])
+        return box_across(self.np_random, *self._path(cube, goal), self)
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         """The task's reset, then a new box across its path (see the class)."""

@@ -1,0 +1,131 @@
+"""panda-gym's pick and place with a box in the way: ``cvae_dmp/PandaPickAndPlaceObstacle-v0``.
+
+PandaPickAndPlace-v3's robot and scene composed with a task of our own
+(:class:`PickAndPlaceObstacleTask`, panda-gym's ``PickAndPlace`` whose reset also stands a
+box between the cube and the goal, as :class:`~cvae_dmp.robot.envs.PickPlaceObstacleEnv`
+does on our table), wrapped (:class:`ObstacleObservation`) so that the observation gains
+``"obstacle"`` (6,), the box's centre and half extents, and ``info["collision"]`` says
+whether the arm or the cube has touched it since the reset. Importing this module imports
+panda-gym and registers the id.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium
+import numpy as np
+from gymnasium import spaces
+from panda_gym.envs.core import RobotTaskEnv
+from panda_gym.envs.robots.panda import Panda
+from panda_gym.envs.tasks.pick_and_place import PickAndPlace
+from panda_gym.pybullet import PyBullet
+
+from cvae_dmp.robot.envs.table import MAX_STEPS, box_across
+
+__all__ = ["GYM_ID", "ObstacleObservation", "PickAndPlaceObstacleTask", "make"]
+
+GYM_ID = "cvae_dmp/PandaPickAndPlaceObstacle-v0"
+
+
+class PickAndPlaceObstacleTask(PickAndPlace):
+    """panda-gym's pick and place, the goal on the table, with a static box standing across
+    the straight path from the cube to the goal.
+
+    Each reset draws the cube and the goal as panda-gym does (the goal's height set to the
+    table's) until the path is at least ``MIN_PATH`` long in the plane, then the box with
+    the sizes and clearances of our scene (:func:`~cvae_dmp.robot.envs.table.box_across`):
+    half extents in the plane in ``HALF_XY``, a height in ``HEIGHT`` (4-12 cm), its
+    footprint at least ``CLEAR`` from the goal and ``START_CLEAR`` from the cube. The box
+    is static, as the table is: PyBullet reports no contact between them, so every contact
+    of the box is the arm's or the cube's.
+    """
+
+    HALF_XY = (0.02, 0.04)
+    HEIGHT = (0.04, 0.12)
+    CLEAR = 0.08
+    START_CLEAR = 0.08
+    MIN_PATH = 0.28
+    STANDING = True
+
+    def __init__(self, sim: PyBullet, **kwargs: Any) -> None:
+        self.obstacle: int | None = None
+        self.box = np.zeros(6)
+        super().__init__(sim, **kwargs)
+
+    def reset(self) -> None:
+        """The cube, the goal and a new box (see the class)."""
+        client = self.sim.physics_client
+        if self.obstacle is not None:
+            client.removeBody(self.obstacle)
+        for _ in range(1000):
+            goal, cube = self._sample_goal(), self._sample_object()
+            goal[2] = self.object_size / 2.0
+            if np.linalg.norm(goal[:2] - cube[:2]) >= self.MIN_PATH:
+                break
+        else:
+            raise RuntimeError(f"no scene with a path of {self.MIN_PATH} m in 1000 draws")
+        self.goal = goal
+        self.sim.set_base_pose("target", goal, np.array([0.0, 0.0, 0.0, 1.0]))
+        self.sim.set_base_pose("object", cube, np.array([0.0, 0.0, 0.0, 1.0]))
+        self.box = box_across(self.np_random, cube, goal, self)
+        half = self.box[3:].tolist()
+        shape = client.createCollisionShape(client.GEOM_BOX, halfExtents=half)
+        look = client.createVisualShape(
+            client.GEOM_BOX, halfExtents=half, rgbaColor=[0.5, 0.5, 0.9, 1.0]
+        )
+        self.obstacle = client.createMultiBody(0.0, shape, look, self.box[:3].tolist())
+
+    def touched(self) -> bool:
+        """Whether anything touches the box at the last simulation step (the arm or the
+        cube: the table and the plane are static, as the box)."""
+        return self.obstacle is not None and bool(
+            self.sim.physics_client.getContactPoints(bodyA=self.obstacle)
+        )
+
+
+class ObstacleObservation(gymnasium.Wrapper):
+    """The observation with ``"obstacle"`` (6,) of the task's box, and ``info["collision"]``
+    since the reset."""
+
+    def __init__(self, env: gymnasium.Env) -> None:
+        super().__init__(env)
+        box = spaces.Box(-10.0, 10.0, shape=(6,), dtype=np.float32)
+        self.observation_space = spaces.Dict({**env.observation_space.spaces, "obstacle": box})
+        self.collided = False
+
+    def _task(self) -> PickAndPlaceObstacleTask:
+        return self.env.unwrapped.task
+
+    def reset(self, **kwargs: Any) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
+        obs, info = self.env.reset(**kwargs)
+        self.collided = False
+        return {**obs, "obstacle": self._task().box.astype(np.float32)}, {
+            **info,
+            "collision": False,
+        }
+
+    def step(self, action: np.ndarray):
+        obs, reward, terminated, truncated, info = self.env.step(action)
+        self.collided |= self._task().touched()
+        obs = {**obs, "obstacle": self._task().box.astype(np.float32)}
+        return obs, reward, terminated, truncated, {**info, "collision": self.collided}
+
+
+class _PandaPickAndPlaceObstacleEnv(RobotTaskEnv):
+    """PandaPickAndPlace-v3's robot (the Panda, base at (-0.6, 0, 0), end-effector control,
+    free fingers) with :class:`PickAndPlaceObstacleTask`."""
+
+    def __init__(self, render_mode: str = "rgb_array", renderer: str = "Tiny") -> None:
+        sim = PyBullet(render_mode=render_mode, renderer=renderer)
+        robot = Panda(sim, block_gripper=False, base_position=np.array([-0.6, 0.0, 0.0]))
+        super().__init__(robot, PickAndPlaceObstacleTask(sim))
+
+
+def make(render_mode: str = "rgb_array", renderer: str = "Tiny") -> gymnasium.Env:
+    """A new environment of :data:`GYM_ID` (the entry point of its registration)."""
+    return ObstacleObservation(_PandaPickAndPlaceObstacleEnv(render_mode, renderer))
+
+
+if GYM_ID not in gymnasium.registry:
+    gymnasium.register(GYM_ID, entry_point=make, max_episode_steps=MAX_STEPS)
