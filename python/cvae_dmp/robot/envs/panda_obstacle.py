@@ -21,7 +21,7 @@ from panda_gym.envs.robots.panda import Panda
 from panda_gym.envs.tasks.pick_and_place import PickAndPlace
 from panda_gym.pybullet import PyBullet
 
-from cvae_dmp.robot.envs.table import MAX_STEPS, box_across
+from cvae_dmp.robot.envs.table import MAX_STEPS, PickPlaceObstacleEnv, box_across
 
 __all__ = ["GYM_ID", "ObstacleObservation", "PickAndPlaceObstacleTask", "make"]
 
@@ -33,20 +33,15 @@ class PickAndPlaceObstacleTask(PickAndPlace):
     the straight path from the cube to the goal.
 
     Each reset draws the cube and the goal as panda-gym does (the goal's height set to the
-    table's) until the path is at least ``MIN_PATH`` long in the plane, then the box with
-    the sizes and clearances of our scene (:func:`~cvae_dmp.robot.envs.table.box_across`):
-    half extents in the plane in ``HALF_XY``, a height in ``HEIGHT`` (4-12 cm), its
-    footprint at least ``CLEAR`` from the goal and ``START_CLEAR`` from the cube. The box
-    is static, as the table is: PyBullet reports no contact between them, so every contact
-    of the box is the arm's or the cube's.
+    table's) until the path is at least ``SCENE.MIN_PATH`` long in the plane, then the box
+    with the sizes and clearances of our pick-and-place scene (``SCENE``,
+    :class:`~cvae_dmp.robot.envs.PickPlaceObstacleEnv`; drawn by
+    :func:`~cvae_dmp.robot.envs.table.box_across`). The box is static, as the table is:
+    PyBullet reports no contact between them, so every contact of the box is the arm's or
+    the cube's.
     """
 
-    HALF_XY = (0.02, 0.04)
-    HEIGHT = (0.04, 0.12)
-    CLEAR = 0.08
-    START_CLEAR = 0.08
-    MIN_PATH = 0.28
-    STANDING = True
+    SCENE = PickPlaceObstacleEnv
 
     def __init__(self, sim: PyBullet, **kwargs: Any) -> None:
         self.obstacle: int | None = None
@@ -61,14 +56,14 @@ class PickAndPlaceObstacleTask(PickAndPlace):
         for _ in range(1000):
             goal, cube = self._sample_goal(), self._sample_object()
             goal[2] = self.object_size / 2.0
-            if np.linalg.norm(goal[:2] - cube[:2]) >= self.MIN_PATH:
+            if np.linalg.norm(goal[:2] - cube[:2]) >= self.SCENE.MIN_PATH:
                 break
         else:
-            raise RuntimeError(f"no scene with a path of {self.MIN_PATH} m in 1000 draws")
+            raise RuntimeError(f"no scene with a path of {self.SCENE.MIN_PATH} m in 1000 draws")
         self.goal = goal
         self.sim.set_base_pose("target", goal, np.array([0.0, 0.0, 0.0, 1.0]))
         self.sim.set_base_pose("object", cube, np.array([0.0, 0.0, 0.0, 1.0]))
-        self.box = box_across(self.np_random, cube, goal, self)
+        self.box = box_across(self.np_random, cube, goal, self.SCENE)
         half = self.box[3:].tolist()
         shape = client.createCollisionShape(client.GEOM_BOX, halfExtents=half)
         look = client.createVisualShape(

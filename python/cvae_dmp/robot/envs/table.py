@@ -413,11 +413,14 @@ class PickPlaceWallEnv(TableEnv):
 
 
 def box_across(
-    rng: np.random.Generator, start: np.ndarray, end: np.ndarray, scene: ObstacleScene
+    rng: np.random.Generator,
+    start: np.ndarray,
+    end: np.ndarray,
+    scene: ObstacleScene | type[ObstacleScene],
 ) -> np.ndarray:
     """Centre and half extents (6,) of a box drawn across the straight path from ``start``
-    to ``end`` (3,) with the sizes and clearances of ``scene`` (an :class:`ObstacleScene`
-    or a class like it: ``HALF_XY``, ``HEIGHT``, ``CLEAR``, ``START_CLEAR``, ``STANDING``)."""
+    to ``end`` (3,) with the sizes and clearances of ``scene``, an :class:`ObstacleScene`
+    or its class (``HALF_XY``, ``HEIGHT``, ``CLEAR``, ``START_CLEAR``, ``STANDING``)."""
     length = float(np.linalg.norm(end[:2] - start[:2]))
     half = np.append(rng.uniform(*scene.HALF_XY, size=2), 0.0)
     half[2] = rng.uniform(*scene.HEIGHT) / 2.0
