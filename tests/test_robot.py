@@ -236,6 +236,28 @@ def test_strokes_are_kept_in_their_spec_frame(demos, strokes):
     np.testing.assert_array_equal(strokes.trajectories[push, :, 2:], world[push, :, 2:])
 
 
+def test_strokes_of_an_older_version_are_planned_in_world_axes(strokes):
+    # strokes without their `heading` (recorded before strokes were kept in their spec's
+    # frame) lie in world axes: the skill says so and learns the same geometry, and a model
+    # of them plans in world axes
+    context = {key: value for key, value in strokes.context.items() if key != "heading"}
+    world = Dataset(world_strokes(strokes), strokes.labels, strokes.task_names, context)
+    framed, older = (Skill.learn(data, spec_for("push")) for data in (strokes, world))
+    assert framed.framed and not older.framed
+    np.testing.assert_allclose(older.offsets, framed.offsets, atol=1e-12)
+    dmp = DMPConfig(n_dims=4, n_steps=world.n_steps, scaling="none")
+    model = CVAEDMP(ModelConfig(epochs=2, augment_per_demo=1), dmp).fit(world, progress=False)
+    scene = _scene(3)
+    start = np.append(scene["ee"], older.grips[0])
+    goal = older.goal(0, scene, scene_frame(scene, older.spec))
+    direct = model.generate("push:0", start, goal, sample=False).positions[0]
+    plan = plan_strokes("model", older, [scene], model)
+    np.testing.assert_allclose(plan.strokes[0][0], direct, atol=1e-12)
+    # read as strokes in the spec's frame, the same model's shapes turn with the push
+    turned = plan_strokes("model", dataclasses.replace(older, framed=True), [scene], model)
+    assert np.abs(turned.strokes[0][0] - direct).max() > 1e-4
+
+
 def test_split_strokes_rejects_demos_without_context(demos):
     bare = Dataset(demos.trajectories, demos.labels, demos.task_names)
     with pytest.raises(ValueError, match="context entries"):

@@ -310,6 +310,11 @@ class Skill:
         them), for the nearest-demo baseline.
     scenes : ndarray, shape (n_demos, 3 S)
         Each demonstration's anchor entries relative to its start.
+    framed : bool
+        Whether the strokes (``demos``, and those a model learned from them) lie in their
+        spec's frame, as :func:`split_strokes` keeps them (their ``heading`` context); False
+        for strokes of an older version, in world axes, which are then planned in world
+        axes.
     """
 
     spec: TaskSpec
@@ -320,6 +325,7 @@ class Skill:
     speeds: np.ndarray
     demos: np.ndarray
     scenes: np.ndarray
+    framed: bool = True
 
     @classmethod
     def learn(cls, strokes: Dataset, spec: TaskSpec) -> Skill:
@@ -376,6 +382,7 @@ class Skill:
             np.array(speeds),
             np.stack(demos),
             np.hstack([a - start[:, :3] for a in anchors]),
+            "heading" in strokes.context,
         )
 
     def goal(self, stroke: int, entries: Entries, frame: np.ndarray) -> np.ndarray:
@@ -464,7 +471,8 @@ def plan_strokes(
     n_steps = skill.demos.shape[2]
     dmp = DMPConfig(n_dims=4, n_steps=n_steps, scaling="upright") if model is None else model.dmp
     frames = [scene_frame(entries, skill.spec) for entries in scenes]
-    turn = np.stack(frames)  # (n, 3, 3): the spec's frame of each scene into the world
+    # (n, 3, 3): the frame the strokes are made in (the spec's) into the world
+    turn = np.stack(frames) if skill.framed else np.tile(np.eye(3), (len(scenes), 1, 1))
     back = turn.transpose(0, 2, 1)
     start = np.stack([np.append(e["ee"], skill.grips[0]) for e in scenes])
     nearest = [skill.nearest_demo(e) for e in scenes]
