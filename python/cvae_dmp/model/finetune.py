@@ -204,6 +204,12 @@ class Box:
         object.__setattr__(self, "half_extents", tuple(half.tolist()))
         object.__setattr__(self, "margin", float(margin))
 
+    @property
+    def grown(self) -> tuple[float, ...]:
+        """The half extents grown by the margin, shape (k,): the box trajectories keep out
+        of."""
+        return tuple(h + self.margin for h in self.half_extents)
+
 
 @dataclass(frozen=True)
 class Obstacles:
@@ -239,9 +245,7 @@ class Obstacles:
                 f"widths {sorted(widths)}"
             )
         centres = torch.tensor([box.centre for box in boxes], dtype=torch.float64)
-        half = torch.tensor(
-            [[h + box.margin for h in box.half_extents] for box in boxes], dtype=torch.float64
-        )
+        half = torch.tensor([box.grown for box in boxes], dtype=torch.float64)
         shape = (size, *centres.shape)
         return cls(centres.expand(shape), half.expand(shape))
 

@@ -75,7 +75,7 @@ class Executor:
     arrive : float
         A stroke hands over to the next once the hand (``ee``, not its setpoint) is this
         close to the stroke's end (m), or after :attr:`arrive_patience` ticks. Chosen on
-        tuning seeds: docs/robot.md.
+        tuning seeds: docs/metaworld.md ("Arriving at each waypoint").
     arrive_patience : int
         Ticks a played stroke holds at its end at most.
     """

@@ -136,7 +136,15 @@ def scene_frame(entries: Entries, spec: TaskSpec) -> np.ndarray:
     if length == 0.0:
         return np.eye(3)
     c, s = line / length
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    return _about_vertical(np.array([c]), np.array([s]))[0]
+
+
+def _about_vertical(c: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """Rotations (n, 3, 3) about the vertical by the angles of cosines and sines (n,)."""
+    frames = np.zeros((len(c), 3, 3))
+    frames[:, 0, 0], frames[:, 0, 1], frames[:, 1, 0], frames[:, 1, 1] = c, -s, s, c
+    frames[:, 2, 2] = 1.0
+    return frames
 
 
 def _heading(frame: np.ndarray) -> float:
@@ -152,21 +160,13 @@ def _turned(y: np.ndarray, frames: np.ndarray) -> np.ndarray:
     return out
 
 
-def _frames(headings: np.ndarray) -> np.ndarray:
-    """The :func:`scene_frame` rotations (n, 3, 3) of headings (n,) in radians."""
-    c, s = np.cos(headings), np.sin(headings)
-    frames = np.zeros((len(headings), 3, 3))
-    frames[:, 0, 0], frames[:, 0, 1], frames[:, 1, 0], frames[:, 1, 1] = c, -s, s, c
-    frames[:, 2, 2] = 1.0
-    return frames
-
-
 def world_strokes(strokes: Dataset) -> np.ndarray:
     """The strokes of :func:`split_strokes` in world axes, ``(S, L, 4)``: turned back from
     their spec's frame by their ``heading`` context (as they are without one)."""
     if "heading" not in strokes.context:
         return strokes.trajectories
-    return _turned(strokes.trajectories, _frames(strokes.context["heading"][:, 0]))
+    heading = strokes.context["heading"][:, 0]
+    return _turned(strokes.trajectories, _about_vertical(np.cos(heading), np.sin(heading)))
 
 
 def top_speed(strokes: np.ndarray) -> np.ndarray:
@@ -487,16 +487,16 @@ def plan_strokes(
             y = start[:, None] + t * (goal - start)[:, None]
         elif shape == "zero-force":
             y = rollout(np.zeros((len(scenes), n_steps, 4)), start, goal, dmp)
-        elif shape == "single-demo":  # the demo's shape, in the spec's frame
-            demos = skill.demos[stroke, nearest]
+        else:  # the demo's or the model's shape, made in the spec's frame
             y0, g = _turned(start, back), _turned(goal, back)
-            y = _turned(rollout(forcing(fit_weights(demos, dmp), dmp, y0, g), y0, g, dmp), turn)
-        else:  # the model's, in the spec's frame
-            y0, g = _turned(start, back), _turned(goal, back)
-            generated.append(
-                model.generate(skill.names[stroke], y0, g, sample=False, context=context or None)
-            )
-            y = _turned(generated[-1].positions, turn)
+            if shape == "single-demo":
+                demos = skill.demos[stroke, nearest]
+                y = rollout(forcing(fit_weights(demos, dmp), dmp, y0, g), y0, g, dmp)
+            else:
+                name = skill.names[stroke]
+                generated.append(model.generate(name, y0, g, sample=False, context=context or None))
+                y = generated[-1].positions
+            y = _turned(y, turn)
         strokes.append(y)
         start = y[:, -1]
     clear = None
@@ -549,8 +549,7 @@ def _avoiding(
 def _box_turned(box: Box, turn: np.ndarray) -> Box:
     """The axis-aligned box in a frame turned by ``turn`` (3, 3) about the vertical that
     holds ``box`` grown by its margin (the same margin; the box itself in world axes)."""
-    grown = np.asarray(box.half_extents) + box.margin
-    half = np.abs(turn) @ grown - box.margin
+    half = np.abs(turn) @ np.asarray(box.grown) - box.margin
     return Box(tuple(turn @ np.asarray(box.centre)), tuple(half), box.margin)
 
 
@@ -572,4 +571,4 @@ def _through(initial: np.ndarray, tuned: np.ndarray, boxes: Sequence[Box]) -> np
 def _grown(boxes: Sequence[Box]) -> tuple[np.ndarray, np.ndarray]:
     """Centres and half extents grown by their margins, (M, 3) each."""
     centres = np.array([box.centre for box in boxes])
-    return centres, np.array([[h + box.margin for h in box.half_extents] for box in boxes])
+    return centres, np.array([box.grown for box in boxes])

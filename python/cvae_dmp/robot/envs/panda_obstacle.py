@@ -21,7 +21,13 @@ from panda_gym.envs.robots.panda import Panda
 from panda_gym.envs.tasks.pick_and_place import PickAndPlace
 from panda_gym.pybullet import PyBullet
 
-from cvae_dmp.robot.envs.table import MAX_STEPS, PickPlaceObstacleEnv, box_across
+from cvae_dmp.robot.envs.table import (
+    MAX_STEPS,
+    OBSTACLE_COLOUR,
+    PickPlaceObstacleEnv,
+    box_across,
+    box_body,
+)
 
 __all__ = ["GYM_ID", "ObstacleObservation", "PickAndPlaceObstacleTask", "make"]
 
@@ -64,12 +70,7 @@ class PickAndPlaceObstacleTask(PickAndPlace):
         self.sim.set_base_pose("target", goal, np.array([0.0, 0.0, 0.0, 1.0]))
         self.sim.set_base_pose("object", cube, np.array([0.0, 0.0, 0.0, 1.0]))
         self.box = box_across(self.np_random, cube, goal, self.SCENE)
-        half = self.box[3:].tolist()
-        shape = client.createCollisionShape(client.GEOM_BOX, halfExtents=half)
-        look = client.createVisualShape(
-            client.GEOM_BOX, halfExtents=half, rgbaColor=[0.5, 0.5, 0.9, 1.0]
-        )
-        self.obstacle = client.createMultiBody(0.0, shape, look, self.box[:3].tolist())
+        self.obstacle = box_body(client, self.box[3:], self.box[:3], OBSTACLE_COLOUR)
 
     def touched(self) -> bool:
         """Whether anything touches the box at the last simulation step (the arm or the
@@ -92,19 +93,19 @@ class ObstacleObservation(gymnasium.Wrapper):
     def _task(self) -> PickAndPlaceObstacleTask:
         return self.env.unwrapped.task
 
+    def _with_box(self, obs: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+        return {**obs, "obstacle": self._task().box.astype(np.float32)}
+
     def reset(self, **kwargs: Any) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
         obs, info = self.env.reset(**kwargs)
         self.collided = False
-        return {**obs, "obstacle": self._task().box.astype(np.float32)}, {
-            **info,
-            "collision": False,
-        }
+        return self._with_box(obs), {**info, "collision": False}
 
     def step(self, action: np.ndarray):
         obs, reward, terminated, truncated, info = self.env.step(action)
         self.collided |= self._task().touched()
-        obs = {**obs, "obstacle": self._task().box.astype(np.float32)}
-        return obs, reward, terminated, truncated, {**info, "collision": self.collided}
+        info = {**info, "collision": self.collided}
+        return self._with_box(obs), reward, terminated, truncated, info
 
 
 class _PandaPickAndPlaceObstacleEnv(RobotTaskEnv):

@@ -37,6 +37,7 @@ __all__ = [
     "CUBE_HALF",
     "CUBE_MASS",
     "FINGER_DEPTH",
+    "OBSTACLE_COLOUR",
     "WALL_HALF",
     "ObstacleScene",
     "PickPlaceEnv",
@@ -47,7 +48,11 @@ __all__ = [
     "ReachObstacleEnv",
     "TableEnv",
     "box_across",
+    "box_body",
 ]
+
+#: The obstacle boxes' colour (RGBA).
+OBSTACLE_COLOUR = (0.5, 0.5, 0.9, 1.0)
 
 TIMESTEP = 1.0 / 500.0
 N_SUBSTEPS = 20
@@ -111,11 +116,9 @@ class TableEnv(gym.Env):
             self.sim.changeDynamics(
                 self.robot, finger, lateralFriction=FINGER_FRICTION, spinningFriction=0.001
             )
-        box = self.sim.createCollisionShape(pybullet.GEOM_BOX, halfExtents=[CUBE_HALF] * 3)
-        look = self.sim.createVisualShape(
-            pybullet.GEOM_BOX, halfExtents=[CUBE_HALF] * 3, rgbaColor=[0.1, 0.8, 0.1, 1.0]
+        self.cube = box_body(
+            self.sim, [CUBE_HALF] * 3, [0.0, 0.0, CUBE_HALF], [0.1, 0.8, 0.1, 1.0], CUBE_MASS
         )
-        self.cube = self.sim.createMultiBody(CUBE_MASS, box, look, [0.0, 0.0, CUBE_HALF])
         self.sim.changeDynamics(self.cube, -1, lateralFriction=FRICTION)
         ghost = self.sim.createVisualShape(
             pybullet.GEOM_SPHERE, radius=0.015, rgbaColor=[0.9, 0.1, 0.1, 0.5]
@@ -398,11 +401,7 @@ class PickPlaceWallEnv(TableEnv):
         super().__init__(render_mode, distance_threshold=0.05, block_gripper=False)
 
     def _add_bodies(self) -> None:
-        shape = self.sim.createCollisionShape(pybullet.GEOM_BOX, halfExtents=WALL_HALF)
-        look = self.sim.createVisualShape(
-            pybullet.GEOM_BOX, halfExtents=WALL_HALF, rgbaColor=[0.6, 0.4, 0.2, 1.0]
-        )
-        self.wall = self.sim.createMultiBody(0.0, shape, look, [0.0, 0.0, WALL_HALF[2]])
+        self.wall = box_body(self.sim, WALL_HALF, [0.0, 0.0, WALL_HALF[2]], [0.6, 0.4, 0.2, 1.0])
         self.sim.changeDynamics(self.wall, -1, lateralFriction=FRICTION)
 
     def _sample_scene(self) -> tuple[np.ndarray, np.ndarray]:
@@ -410,6 +409,20 @@ class PickPlaceWallEnv(TableEnv):
         x = self.np_random.uniform(-_RANGE, _RANGE, size=2)
         y = self.np_random.uniform(self.CLEARANCE, _RANGE, size=2) * np.array([side, -side])
         return np.array([x[0], y[0], CUBE_HALF]), np.array([x[1], y[1], CUBE_HALF])
+
+
+def box_body(
+    client: Any,
+    half_extents: Any,
+    position: Any,
+    colour: Any,
+    mass: float = 0.0,
+) -> int:
+    """A box body in a PyBullet client (a ``BulletClient``): half extents and position (3,),
+    colour RGBA (4,), static where ``mass`` is 0. Returns its body id."""
+    shape = client.createCollisionShape(pybullet.GEOM_BOX, halfExtents=half_extents)
+    look = client.createVisualShape(pybullet.GEOM_BOX, halfExtents=half_extents, rgbaColor=colour)
+    return client.createMultiBody(mass, shape, look, position)
 
 
 def box_across(
@@ -479,11 +492,7 @@ class ObstacleScene:
             self.obstacle = None
         obs, info = super().reset(seed=seed, options=options)
         self.box = self._draw_box(self.cube_position(), self.goal)
-        shape = self.sim.createCollisionShape(pybullet.GEOM_BOX, halfExtents=self.box[3:])
-        look = self.sim.createVisualShape(
-            pybullet.GEOM_BOX, halfExtents=self.box[3:], rgbaColor=[0.5, 0.5, 0.9, 1.0]
-        )
-        self.obstacle = self.sim.createMultiBody(0.0, shape, look, self.box[:3])
+        self.obstacle = box_body(self.sim, self.box[3:], self.box[:3], OBSTACLE_COLOUR)
         self.collided = False
         return {**obs, "obstacle": self.box.astype(np.float32)}, {**info, "collision": False}
 
