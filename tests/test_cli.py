@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -43,6 +44,30 @@ def test_train_normalises_the_forces_as_asked(model_file, tmp_path) -> None:
     model = CVAEDMP.load(path)
     assert model.config.normalise_force == "task"
     assert not torch.equal(model.force_mean[0], model.force_mean[1])
+
+
+def test_train_resume_adds_tasks_and_keeps_the_model_file(model_file, tmp_path, capsys) -> None:
+    from cvae_dmp import CVAEDMP
+
+    path, before = tmp_path / "more.pt", Path(model_file).read_bytes()
+    code, text, _ = _run(capsys, "train", "--tasks", "7", "--resume", model_file, "--epochs",
+                         "3", "--out", str(path))  # fmt: skip
+    assert code == 0 and "added ('7',)" in text and "3 tasks" in text
+    model, old = CVAEDMP.load(path), CVAEDMP.load(model_file)
+    assert model.task_names == ("1", "2", "7") and model.config.epochs == 3
+    np.testing.assert_allclose(
+        model.generate("2", [0, 1], [1, 0], sample=False).positions,
+        old.generate("2", [0, 1], [1, 0], sample=False).positions,
+        atol=1e-6,
+    )
+    for extra, message in (
+        (["--tasks", "2"], "already has the tasks ['2']"),
+        (["--tasks", "7", "--scaling", "none"], "--scaling: set by the --resume model"),
+        (["--tasks", "7", "--normalise-force", "task"], "--normalise-force"),
+    ):
+        code, _, err = _run(capsys, "train", *extra, "--resume", model_file, "--out", model_file)
+        assert code == 2 and message in err, err
+        assert Path(model_file).read_bytes() == before
 
 
 def test_generate_writes_loadable_trajectories(model_file, tmp_path, capsys) -> None:

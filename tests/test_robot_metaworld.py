@@ -9,11 +9,13 @@ import json
 import numpy as np
 import pytest
 from cvae_dmp.cli import main
+from cvae_dmp.data import Dataset
 from cvae_dmp.dynamics import DMPConfig
 from cvae_dmp.model import CVAEDMP, ModelConfig
 from cvae_dmp.robot.adapters import (
     DIFFICULTY,
     ENTRIES,
+    FEW_SHOT,
     GROUPS,
     MT10_TASKS,
     MT50_TASKS,
@@ -23,6 +25,7 @@ from cvae_dmp.robot.adapters import (
 )
 from cvae_dmp.robot.adapters.metaworld import MOCAP_STEP
 from cvae_dmp.robot.demos import record_many
+from cvae_dmp.robot.few_shot import few_shot_models, run_few_shot
 from cvae_dmp.robot.outline import infer_specs
 from cvae_dmp.robot.runner import DEMO_SEED, FAMILY_ENVS, run_group, run_methods
 from cvae_dmp.robot.skills import split_strokes
@@ -43,6 +46,11 @@ def test_the_task_lists_are_the_benchmarks():
     assert sorted(t for names in DIFFICULTY.values() for t in names) == sorted(MT50_TASKS)
     assert [len(names) for names in DIFFICULTY.values()] == [28, 11, 6, 5]
     assert set(policies.ENV_POLICY_MAP) >= set(MT50_TASKS)
+    for name, tasks in FEW_SHOT.items():
+        listed = getattr(metaworld.env_dict, f"{name.upper()}_V3")
+        assert {part: set(tasks[part]) for part in tasks} == {
+            part: set(listed[part]) for part in ("train", "test")
+        }
 
 
 def test_mt50_names_groups_and_specs():
@@ -235,3 +243,63 @@ def test_run_group_and_cli_reject_bad_tasks_before_any_episode(model, tmp_path, 
     assert exited.value.code == 2
     assert "--workers: expected an integer in [1, " in capsys.readouterr().err
     assert not out.exists()
+
+
+def test_held_out_tasks_are_added_from_a_few_demos(model, tmp_path):
+    """ML10's held-out tasks from one demonstration each, added to a model of two of its
+    train tasks: the train tasks generate as before, the held-out ones have their outlines,
+    and the run reports them (and the train task asked for) on the benchmark's protocol."""
+    stroke = model.demonstrations.task_names[0]
+    ends = model.demonstrations.trajectories[model.demonstrations.labels == 0][:, [0, -1]]
+    before = model.generate(stroke, ends[:, 0], ends[:, 1], sample=False).positions
+    models, timing = few_shot_models("ml10", 1, model)
+    extended = models["extended"]
+    held_out = FEW_SHOT["ml10"]["test"]
+    assert {name.split(":")[0] for name in extended.task_names} == set(TASKS + held_out)
+    assert model.task_names != extended.task_names  # the given model is left as it was
+    after = extended.generate(stroke, ends[:, 0], ends[:, 1], sample=False).positions
+    np.testing.assert_allclose(after, before, atol=1e-6)
+    assert timing["train_s"] == 0.0 and timing["add_s"] > 0.0
+    path, out = tmp_path / "m.pt", tmp_path / "ml10.json"
+    model.save(path)
+    argv = ["robot", "--env", "ml10", "--shots", "1", "--tasks", "reach-v3", "--method",
+            "scripted", "--episodes", "1", "--model", str(path), "--json", str(out),
+            "--workers", "1"]  # fmt: skip
+    assert main(argv) == 0
+    result = json.loads(out.read_text())
+    assert (result["env"], result["shots"]) == ("ml10", 1)
+    assert list(result["tasks"]) == [t for t in MT50_TASKS if t in (*held_out, "reach-v3")]
+    assert result["success_rate"] == 1.0  # the experts
+
+
+def test_few_shot_runs_reject_bad_input_before_any_work(model, tmp_path, capsys):
+    with pytest.raises(ValueError, match=r"\['push-v2'\] not in ml45"):
+        run_few_shot("ml45", ["model"], 3, 1, model=model, tasks=["push-v2"])
+    with pytest.raises(ValueError, match="shots"):
+        run_few_shot("ml10", ["model"], 0, 1, model=model)
+    with pytest.raises(ValueError, match="benchmark"):
+        run_few_shot("ml20", ["model"], 1, 1, model=model)
+    strokes = model.demonstrations
+    renamed = [name.replace("reach-v3", "door-close-v3") for name in strokes.task_names]
+    holding = Dataset(strokes.trajectories, strokes.labels, tuple(renamed), strokes.context)
+    held = CVAEDMP(model.config, model.dmp).fit(holding, progress=False)
+    with pytest.raises(ValueError, match="already holds strokes of held-out tasks"):
+        few_shot_models("ml10", 1, held)
+    path, out = tmp_path / "m.pt", tmp_path / "r.json"
+    model.save(path)
+    for extra, named in (
+        (["--env", "ml10"], "--shots"),
+        (["--env", "mt10", "--shots", "3"], "--shots"),
+        (["--env", "ml10", "--shots", "1", "--context", "goal"], "--context"),
+        (["--env", "ml45", "--shots", "1", "--tasks", "reach"], "reach"),
+    ):
+        argv = ["robot", *extra, "--episodes", "1", "--json", str(out)]
+        if "--context" not in extra:
+            argv += ["--model", str(path)]
+        assert main(argv) == 2
+        err = capsys.readouterr().err.strip()
+        assert len(err.splitlines()) == 1 and named in err, err
+        assert not out.exists()
+    with pytest.raises(SystemExit):
+        main(["robot", "--env", "ml10", "--shots", "51", "--json", str(out)])
+    assert "--shots: expected an integer in [1, 50]" in capsys.readouterr().err

@@ -239,6 +239,9 @@ def _baselines(args: argparse.Namespace, model: CVAEDMP, config: ModelConfig) ->
 
 def _train(args: argparse.Namespace) -> None:
     writable_file(args.out, "--out")
+    if args.resume is not None:
+        _add_tasks(args)
+        return
     config = _config(args)
     dataset = load_dataset(args.data, args.format, args.tasks)
     dmp = None
@@ -250,6 +253,36 @@ def _train(args: argparse.Namespace) -> None:
     print(
         f"trained on {len(dataset)} demonstrations of {dataset.task_names} in "
         f"{time.perf_counter() - begin:.2f} s; saved {args.out}"
+    )
+
+
+#: The training options that ``train --resume`` takes; the rest are the model's.
+BUDGET_OPTIONS = ("epochs", "batch_size", "max_steps", "augment_per_demo")
+
+
+def _add_tasks(args: argparse.Namespace) -> None:
+    """``train --resume``: the data's tasks added to a trained model (CVAEDMP.add_tasks)."""
+    fixed = [
+        option
+        for option, value in (
+            ("--scaling", args.scaling),
+            ("--context", args.context),
+            ("--normalise-force", args.normalise_force),
+            ("--finetune-steps", args.finetune_steps),
+        )
+        if value
+    ]
+    if fixed:
+        raise InputError(f"{', '.join(fixed)}: set by the --resume model; leave them out")
+    model = _load_model(args.resume)
+    dataset = load_dataset(args.data, args.format, args.tasks)
+    changes = {name: getattr(args, name) for name in BUDGET_OPTIONS if getattr(args, name)}
+    begin = time.perf_counter()
+    model = model.with_config(**changes).add_tasks(dataset, progress=False)
+    model.save(args.out)
+    print(
+        f"added {dataset.task_names} ({len(dataset)} demonstrations) to {args.resume} in "
+        f"{time.perf_counter() - begin:.2f} s: {len(model.task_names)} tasks; saved {args.out}"
     )
 
 
@@ -466,6 +499,12 @@ def add_train(commands: argparse._SubParsersAction) -> None:
         "--scaling",
         choices=SCALINGS,
         help="frame of the forcing term (default: similarity; robot strokes: upright)",
+    )
+    sub.add_argument(
+        "--resume",
+        metavar="MODEL",
+        help="add the data's tasks to this trained model (only their task columns are "
+        "trained; the model's tasks are kept as they were) instead of training anew",
     )
     sub.add_argument("--out", required=True, help="model file to write")
     sub.set_defaults(run=_train)

@@ -304,6 +304,47 @@ class Dataset:
         context = {name: values[keep] for name, values in self.context.items()}
         return type(self)(self.trajectories[keep], relabel[self.labels[keep]], tasks, context)
 
+    def joined(self, other: Dataset) -> Dataset:
+        """This data set followed by another of other tasks.
+
+        Parameters
+        ----------
+        other : Dataset
+            Trajectories of the same length and dimension, of tasks this one lacks, with
+            the same context entries (names and widths).
+
+        Returns
+        -------
+        Dataset
+            ``task_names + other.task_names``; the trajectories and context of both, in
+            that order.
+
+        Raises
+        ------
+        DataError
+            For a task in both, trajectories of another shape, or other context entries.
+        """
+        shared = [name for name in other.task_names if name in self.task_names]
+        if shared:
+            raise DataError(f"joined: tasks {shared} are in both data sets")
+        if other.trajectories.shape[1:] != self.trajectories.shape[1:]:
+            raise DataError(
+                f"joined: trajectories of (L, d) = {other.trajectories.shape[1:]}, this data "
+                f"set's are {self.trajectories.shape[1:]}"
+            )
+        widths = {name: v.shape[1] for name, v in self.context.items()}
+        other_widths = {name: v.shape[1] for name, v in other.context.items()}
+        if widths != other_widths:
+            raise DataError(
+                f"joined: context entries {other_widths} differ from this data set's {widths}"
+            )
+        return type(self)(
+            np.concatenate((self.trajectories, other.trajectories)),
+            np.concatenate((self.labels, other.labels + self.n_tasks)),
+            self.task_names + other.task_names,
+            {name: np.concatenate((v, other.context[name])) for name, v in self.context.items()},
+        )
+
 
 def _read_only(array: np.ndarray) -> np.ndarray:
     """``array`` with its writeable flag cleared."""

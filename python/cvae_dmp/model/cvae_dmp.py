@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import math
 import os
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, replace
 
@@ -210,27 +210,8 @@ class CVAEDMP:
                 "sample, whose force spread is undefined; add demonstrations or augmentation"
             )
         dmp = self._dmp_for(dataset)
-        missing = [name for name in cfg.context if name not in dataset.context]
-        if missing:
-            raise DataError(
-                f"dataset: no context entries {missing} to condition on (ModelConfig.context); "
-                f"it has {sorted(dataset.context)}"
-            )
-        rng = np.random.default_rng(cfg.seed)
-        samples, source = augment(
-            dataset.trajectories,
-            dmp,
-            cfg.augment_per_demo,
-            cfg.augment_k,
-            rng,
-            dataset.labels,
-            cfg.augment_spread,
-        )
-        y = torch.from_numpy(np.concatenate((dataset.trajectories, samples)))
-        labels = torch.from_numpy(np.concatenate((dataset.labels, dataset.labels[source])))
-        with _frames_of("dataset"):
-            canonical = to_canonical(y, y[:, 0], y[:, -1], dmp)
-        force = self._targets(canonical, dmp)
+        self._check_context_entries(dataset)
+        force, labels, source = self._training_samples(dataset, dmp)
         self.dmp, self.task_names = dmp, dataset.task_names
         self.demonstrations = dataset
         self.context_widths = {name: dataset.context[name].shape[1] for name in cfg.context}
@@ -265,6 +246,174 @@ class CVAEDMP:
                 f"learning_rate or check the demonstrations"
             )
         return self
+
+    def _check_context_entries(self, dataset: Dataset) -> None:
+        """Raise a DataError where ``dataset`` lacks an entry of ``config.context``."""
+        missing = [name for name in self.config.context if name not in dataset.context]
+        if missing:
+            raise DataError(
+                f"dataset: no context entries {missing} to condition on (ModelConfig.context); "
+                f"it has {sorted(dataset.context)}"
+            )
+
+    def _training_samples(
+        self, dataset: Dataset, dmp: DMPConfig
+    ) -> tuple[torch.Tensor, torch.Tensor, np.ndarray]:
+        """The demonstrations and their augmentations as canonical forces.
+
+        Returns
+        -------
+        force : torch.Tensor, shape (B', L, d), float64
+            The demonstrations' forces, then their augmentations'.
+        labels : torch.Tensor of int64, shape (B',)
+        source : ndarray of int, shape (B' - B,)
+            The demonstration each augmentation was drawn from.
+        """
+        cfg = self.config
+        samples, source = augment(
+            dataset.trajectories,
+            dmp,
+            cfg.augment_per_demo,
+            cfg.augment_k,
+            np.random.default_rng(cfg.seed),
+            dataset.labels,
+            cfg.augment_spread,
+        )
+        y = torch.from_numpy(np.concatenate((dataset.trajectories, samples)))
+        labels = torch.from_numpy(np.concatenate((dataset.labels, dataset.labels[source])))
+        with _frames_of("dataset"):
+            canonical = to_canonical(y, y[:, 0], y[:, -1], dmp)
+        return self._targets(canonical, dmp), labels, source
+
+    def add_tasks(self, dataset: Dataset, progress: bool = True) -> CVAEDMP:
+        """Learn new tasks from their demonstrations without training again from scratch.
+
+        The network's condition grows by one task column per new task (in the encoder's and
+        the decoder's first layer, started at the mean of the known tasks' columns), and
+        only those columns are trained, on the new tasks' demonstrations and their
+        augmentations (the loss and budget of :meth:`fit`); every other weight, and the
+        known tasks' statistics, scales and demonstrations, stay as they were. A known
+        task's condition is zero on the new columns, so its generations do not change (up
+        to the rounding of the wider matrix products). With ``normalise_force="task"``
+        each new task's force is standardised by its own statistics, with ``"global"`` by
+        the model's. The new tasks' prior scale is calibrated as :meth:`fit` does.
+
+        Parameters
+        ----------
+        dataset : Dataset
+            Trajectories ``(B, L, d)`` of the new tasks only, in the frame and length of the
+            model's, with the context entries of its demonstrations.
+        progress : bool
+            Show a tqdm progress bar.
+
+        Returns
+        -------
+        CVAEDMP
+            ``self``, knowing ``task_names + dataset.task_names``; its ``demonstrations``
+            hold both.
+
+        Raises
+        ------
+        ArgumentTypeError
+            If ``dataset`` is not a Dataset.
+        DataError
+            For a task the model already knows, a task without trajectories, demonstrations
+            of another length or dimension, a context that differs from the model's
+            demonstrations' (or lacks an entry of ``config.context``), a demonstration that
+            ends where it starts, or training that gives a model that is not finite; the
+            model is then left as it was.
+        """
+        self._require_fitted()
+        if not isinstance(dataset, Dataset):
+            raise ArgumentTypeError(
+                f"dataset: expected a cvae_dmp.Dataset, got {type(dataset).__name__}"
+            )
+        known = [name for name in dataset.task_names if name in self.task_names]
+        if known:
+            raise DataError(f"dataset: the model already has the tasks {known}")
+        counts = np.bincount(dataset.labels, minlength=dataset.n_tasks)
+        if (counts == 0).any():
+            empty = [dataset.task_names[i] for i in np.flatnonzero(counts == 0)]
+            raise DataError(f"dataset: tasks {empty} have no trajectories")
+        if (dataset.n_steps, dataset.n_dims) != (self.dmp.n_steps, self.dmp.n_dims):
+            raise DataError(
+                f"dataset: trajectories of L={dataset.n_steps}, d={dataset.n_dims}; the model's "
+                f"are L={self.dmp.n_steps}, d={self.dmp.n_dims}"
+            )
+        self._check_context_entries(dataset)
+        demonstrations = dataset
+        if self.demonstrations is not None:
+            demonstrations = self.demonstrations.joined(dataset)
+        n_new = dataset.n_tasks
+        force, labels, source = self._training_samples(dataset, self.dmp)
+        if self.config.normalise_force == "task":
+            new_mean, new_std = force_statistics(force, labels, n_new, "task")
+        else:  # the known tasks' global statistics
+            new_mean, new_std = (
+                v[:1].expand(n_new, -1, -1) for v in (self.force_mean, self.force_std)
+            )
+        x = ((force.float() - new_mean[labels]) / new_std[labels]).contiguous()
+        demo_context = self._context_of(dataset)
+        context = None if demo_context is None else torch.cat((demo_context, demo_context[source]))
+        saved = {name: getattr(self, name) for name in _TRAINED_STATE}
+        try:
+            self._learn_added(
+                dataset, demonstrations, x, labels, context, new_mean, new_std, progress
+            )
+        except BaseException:  # an interrupt too: nothing half-added is left
+            for name, value in saved.items():
+                setattr(self, name, value)
+            raise
+        return self
+
+    def _learn_added(
+        self,
+        dataset: Dataset,
+        demonstrations: Dataset,
+        x: torch.Tensor,
+        labels: torch.Tensor,
+        context: torch.Tensor | None,
+        mean: torch.Tensor,
+        spread: torch.Tensor,
+        progress: bool,
+    ) -> None:
+        """:meth:`add_tasks` once its inputs are checked: grow the network, train the new
+        columns on ``x`` (B, L, d) of the new tasks' ``labels`` (B,), set their statistics
+        ``mean`` and ``spread`` (K_new, L, d) and scales. Raises DataError for an unusable
+        result (the caller restores the model)."""
+        cfg, n_old, n_new = self.config, len(self.task_names), dataset.n_tasks
+        known_network, known_scale = self.network, self.task_scale
+        self.task_names = self.task_names + dataset.task_names
+        with torch.random.fork_rng():
+            self.network = self._new_network()
+        trained, frozen = _grow(known_network, self.network)
+        for parameter in self.network.parameters():
+            parameter.requires_grad_(any(parameter is weight for weight in trained))
+        self.force_mean = torch.cat((self.force_mean, mean)).contiguous()
+        self.force_std = torch.cat((self.force_std, spread)).contiguous()
+        self.demonstrations = demonstrations
+
+        def restore_frozen() -> None:
+            with torch.no_grad():
+                for weight, (columns, values) in zip(trained, frozen, strict=True):
+                    weight[:, columns] = values
+
+        self._train(x, labels + n_old, context, progress, trained, restore_frozen)
+        self.network.requires_grad_(True)
+        scale = torch.ones(n_new, self.dmp.n_dims, dtype=torch.float64)
+        if cfg.task_scale:
+            scale = self._fit_task_scale()[n_old:]
+        self.task_scale = torch.cat((known_scale, scale))
+        ones = torch.ones(n_new, dtype=torch.float64)
+        self.latent_scale = torch.cat((self.latent_scale, ones))
+        if cfg.calibrate_prior:
+            self.latent_scale = self._fit_latent_scale(demonstrations, range(n_old, n_old + n_new))
+        problem = self._problem()
+        if problem is not None:
+            raise DataError(
+                f"adding tasks gave a model that is not usable ({problem}); the model is "
+                f"unchanged; check the demonstrations"
+            )
 
     def _new_network(self) -> CVAE:
         """An untrained network of the sizes of ``dmp``, ``config`` and ``task_names``."""
@@ -351,16 +500,26 @@ class CVAEDMP:
         return self.dmp
 
     def _train(
-        self, x: torch.Tensor, labels: torch.Tensor, context: torch.Tensor | None, progress: bool
+        self,
+        x: torch.Tensor,
+        labels: torch.Tensor,
+        context: torch.Tensor | None,
+        progress: bool,
+        parameters: Sequence[torch.nn.Parameter] | None = None,
+        after_step: Callable[[], None] | None = None,
     ) -> None:
         """Adam over shuffled minibatches: ``epochs`` passes, at most ``max_steps`` steps.
 
-        ``x`` (B, L, d) normalised forces, ``labels`` (B,), ``context`` (B, C) or None.
+        ``x`` (B, L, d) normalised forces, ``labels`` (B,), ``context`` (B, C) or None;
+        ``parameters`` the ones to train (all by default), ``after_step`` called after each
+        step.
         """
         cfg, net = self.config, self.network
         generator = torch.Generator().manual_seed(cfg.seed)
         optimizer = torch.optim.Adam(
-            net.parameters(), lr=cfg.learning_rate, weight_decay=cfg.weight_decay
+            net.parameters() if parameters is None else parameters,
+            lr=cfg.learning_rate,
+            weight_decay=cfg.weight_decay,
         )
         total = min(cfg.epochs * math.ceil(x.shape[0] / cfg.batch_size), cfg.max_steps)
         schedule = torch.optim.lr_scheduler.CosineAnnealingLR(
@@ -381,6 +540,8 @@ class CVAEDMP:
                 optimizer.zero_grad()
                 loss.backward()
                 optimizer.step()
+                if after_step is not None:
+                    after_step()
                 schedule.step()
                 step += 1
             bar.update(len(batches))
@@ -408,9 +569,12 @@ class CVAEDMP:
         usable = gain != 0
         return torch.where(usable, (goal - base) / torch.where(usable, gain, 1.0), 1.0)
 
-    def _fit_latent_scale(self, dataset: Dataset, n_per_demo: int = 10) -> torch.Tensor:
+    def _fit_latent_scale(
+        self, dataset: Dataset, tasks: Sequence[int] | None = None, n_per_demo: int = 10
+    ) -> torch.Tensor:
         """Per task, the factor on the prior's ``z`` (at most :data:`MAX_LATENT_SCALE`) that
-        makes the generated spread the demonstrations' own.
+        makes the generated spread the demonstrations' own; only ``tasks`` (indices; all by
+        default) are calibrated, the others keep :attr:`latent_scale` (1 before any).
 
         The spread (:func:`~cvae_dmp.model.augment.canonical_spread`) of ``n_per_demo``
         trajectories per demonstration, at the demonstrations' starts and goals and from a
@@ -426,8 +590,10 @@ class CVAEDMP:
         generator = torch.Generator().manual_seed(self.config.seed + 1)
         decoder, to_trajectory = self.force_decoder, self.trajectory_map
         scale = torch.ones(len(self.task_names), dtype=torch.float64)
+        if tasks is not None:
+            scale = self.latent_scale.clone()
         contexts = self._context_of(dataset)
-        for index in range(len(self.task_names)):
+        for index in range(len(self.task_names)) if tasks is None else tasks:
             rows = np.flatnonzero(dataset.labels == index)
             demos = dataset.trajectories[rows]
             wanted = canonical_spread(demos, self.dmp)
@@ -937,19 +1103,53 @@ class CVAEDMP:
         if "context" in changes and tuple(changes["context"]) != self.config.context:
             raise ConfigError("with_config: context is fixed by the trained network; retrain")
         other = type(self)(replace(self.config, **changes), self.dmp)
-        names = (
-            "task_names",
-            "network",
-            "force_mean",
-            "force_std",
-            "task_scale",
-            "latent_scale",
-            "demonstrations",
-            "context_widths",
-        )
-        for name in names:
+        for name in (*_TRAINED_STATE, "context_widths"):
             setattr(other, name, getattr(self, name))
         return other
+
+
+#: The trained state beside the configs (what :meth:`CVAEDMP.add_tasks` changes, and
+#: restores where it fails).
+_TRAINED_STATE = (
+    "task_names",
+    "network",
+    "force_mean",
+    "force_std",
+    "task_scale",
+    "latent_scale",
+    "demonstrations",
+)
+
+
+def _grow(
+    network: CVAE, grown: CVAE
+) -> tuple[list[torch.nn.Parameter], list[tuple[torch.Tensor, torch.Tensor]]]:
+    """Load ``network``'s weights into ``grown``, a network of the same sizes conditioned on
+    more tasks: the new task columns of the encoder's and the decoder's first layer start
+    at the mean of the known tasks' columns.
+
+    Returns
+    -------
+    trained : list of torch.nn.Parameter
+        ``grown``'s two first-layer weights, which hold the new columns.
+    frozen : list of (torch.Tensor, torch.Tensor)
+        Per weight of ``trained``, the indices of its other columns and their values.
+    """
+    n_old, n_new = network.n_tasks, grown.n_tasks - network.n_tasks
+    state = network.state_dict()
+    features = state["encoder.fc.0.weight"].shape[1] - n_old - network.context_dim
+    frozen = []
+    for name, begin in (
+        ("encoder.fc.0.weight", features),
+        ("decoder.layers.0.weight", network.latent_dim),
+    ):
+        old, end = state[name], begin + n_old
+        new = old[:, begin:end].mean(1, keepdim=True).expand(-1, n_new)
+        state[name] = torch.cat((old[:, :end], new, old[:, end:]), 1)
+        kept = torch.cat((torch.arange(end), torch.arange(end + n_new, state[name].shape[1])))
+        frozen.append((kept, state[name][:, kept].clone()))
+    grown.load_state_dict(state)
+    return [grown.encoder.fc[0].weight, grown.decoder.layers[0].weight], frozen
 
 
 def _per_task(statistic: object, version: int, n_tasks: int) -> object:

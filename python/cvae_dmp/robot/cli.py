@@ -30,7 +30,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         From ``ArgumentParser.add_subparsers()``; the ``robot`` parser's ``run`` default
         runs the command (as for the other ``cvae-dmp`` subcommands).
     """
-    from cvae_dmp.robot.adapters import DIFFICULTY, ENV_NAMES, GROUPS
+    from cvae_dmp.robot.adapters import DIFFICULTY, ENV_NAMES, FEW_SHOT, GROUPS
+    from cvae_dmp.robot.adapters.metaworld import VARIATIONS
     from cvae_dmp.robot.runner import ALL_METHODS, OBSTACLE_METHODS
 
     parser = subparsers.add_parser(
@@ -46,13 +47,21 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         "--env",
         required=True,
         metavar="ENV",
-        help=f"an environment or a group: {', '.join((*GROUPS, *ENV_NAMES))}",
+        help=f"an environment or a group: {', '.join((*GROUPS, *FEW_SHOT, *ENV_NAMES))} "
+        "(ml45, ml10: the held-out tasks learned from --shots demonstrations each)",
+    )
+    parser.add_argument(
+        "--shots",
+        type=count(1, VARIATIONS),
+        help="with --env ml45 or ml10: demonstrations of each held-out task added to the "
+        "model of the train tasks (--model, or trained here)",
     )
     parser.add_argument(
         "--tasks",
         nargs="+",
         metavar="TASK",
-        help="with a group --env: only these of its tasks (e.g. push-v3 peg-insert-side-v3)",
+        help="with a group --env: only these of its tasks (e.g. push-v3 peg-insert-side-v3); "
+        "with ml45 or ml10: train tasks evaluated beside the held-out ones",
     )
     parser.add_argument(
         "--group",
@@ -121,15 +130,22 @@ def run(args: argparse.Namespace) -> dict:
     """
     from cvae_dmp._files import write_atomically
     from cvae_dmp.model import CVAEDMP
-    from cvae_dmp.robot.adapters import DIFFICULTY, GROUPS, expand
+    from cvae_dmp.robot.adapters import DIFFICULTY, FEW_SHOT, GROUPS, expand
+    from cvae_dmp.robot.few_shot import run_few_shot
     from cvae_dmp.robot.runner import ALL_METHODS, methods_of, run_group, run_methods
 
-    expand(args.env)
-    group = args.env in GROUPS
+    few_shot = args.env in FEW_SHOT
+    if few_shot and args.shots is None:
+        raise ValueError(f"--env {args.env}: give --shots, the demonstrations per held-out task")
+    if args.shots is not None and not few_shot:
+        raise ValueError(f"--shots: only with --env {' or '.join(FEW_SHOT)}")
+    if not few_shot:
+        expand(args.env)
+    group = args.env in GROUPS or few_shot
     every = ALL_METHODS if group else methods_of(args.env)
     methods = list(every) if "all" in args.method else list(dict.fromkeys(args.method))
     if args.tasks and not group:
-        raise ValueError(f"--tasks: only with a group --env ({', '.join(GROUPS)})")
+        raise ValueError(f"--tasks: only with a group --env ({', '.join((*GROUPS, *FEW_SHOT))})")
     if args.group and args.env != "mt50":
         raise ValueError(f"--group: only with --env mt50, got --env {args.env}")
     if args.group and args.group not in DIFFICULTY:
@@ -138,6 +154,9 @@ def run(args: argparse.Namespace) -> dict:
         raise ValueError(f"--workers: expected at least 1, got {args.workers}")
     if args.context and args.model:
         raise ValueError("--context: only for the model trained here (without --model)")
+    unused = [option for option in ("context", "render") if few_shot and getattr(args, option)]
+    if unused:
+        raise ValueError(f"--{unused[0]}: not with --env {args.env}")
     model = CVAEDMP.load(args.model) if args.model else None
     options = {
         "progress": True,
@@ -145,7 +164,20 @@ def run(args: argparse.Namespace) -> dict:
         "context": args.context,
         "workers": args.workers,
     }
-    if group:
+    if few_shot:
+        results = run_few_shot(
+            args.env,
+            methods,
+            args.shots,
+            args.episodes,
+            args.seed,
+            model,
+            args.tasks,
+            progress=True,
+            model_seed=args.model_seed,
+            workers=args.workers,
+        )
+    elif group:
         results = run_group(
             args.env,
             methods,
@@ -174,6 +206,8 @@ def run(args: argparse.Namespace) -> dict:
             summary["final_error"] = metrics["final_error"]
             if metrics["collisions"]:
                 summary["collisions"] = metrics["collisions"]
+        if few_shot:
+            summary["shots"] = args.shots
         print(json.dumps({"env": args.env, "method": method, **summary, "episodes": args.episodes}))
     return result
 

@@ -71,6 +71,7 @@ __all__ = [
     "run_episodes",
     "run_group",
     "run_methods",
+    "run_tasks",
     "skill_scaling",
     "skill_steps",
     "timed_training",
@@ -464,22 +465,56 @@ def run_group(
     chosen = tuple(task for task in members if task in chosen)
     adapter, _ = resolve(chosen[0])
     _check_run(adapter, chosen[0], methods, episodes, seed, render_dir)
-    task_specs: dict[str, TaskSpec | None] = dict.fromkeys(chosen)
+    if _needs_model(methods) and model is None:
+        model = train_skills(
+            group,
+            model_seed=model_seed,
+            progress=progress,
+            context=context,
+            specs=specs,
+            workers=workers,
+        )
+    return run_tasks(
+        group, chosen, methods, episodes, seed, model, specs, render_dir, progress, workers
+    )
+
+
+def run_tasks(
+    label: str,
+    tasks: Sequence[str],
+    methods: Sequence[str],
+    episodes: int,
+    seed: int,
+    model: CVAEDMP | None,
+    specs: Specs | None = None,
+    render_dir: str | Path | None = None,
+    progress: bool = False,
+    workers: int | None = None,
+) -> dict[str, dict[str, Any]]:
+    """:func:`run_methods` on tasks of one family with one model, and their means.
+
+    Parameters
+    ----------
+    label : str
+        The ``env`` of the result (a group's name).
+    tasks : sequence of str
+        Env names of one adapter, checked (:func:`run_group`).
+    methods, episodes, seed, model, specs, render_dir, progress, workers
+        As for :func:`run_group`; a model is needed where a method plans strokes.
+
+    Returns
+    -------
+    dict of str to dict
+        As :func:`run_group`'s.
+    """
+    adapter, _ = resolve(tasks[0])
+    task_specs: dict[str, TaskSpec | None] = dict.fromkeys(tasks)
     if _needs_model(methods):
-        if model is None:
-            model = train_skills(
-                group,
-                model_seed=model_seed,
-                progress=progress,
-                context=context,
-                specs=specs,
-                workers=workers,
-            )
-        task_specs = {task: _spec(model, task, specs) for task in chosen}
+        task_specs = {task: _spec(model, task, specs) for task in tasks}
     begin = time.perf_counter()
     per_task = {}
     with Players(workers) as players:
-        for task in tqdm(chosen, desc=f"robot {group}", disable=not progress):
+        for task in tqdm(tasks, desc=f"robot {label}", disable=not progress):
             render = None if render_dir is None else Path(render_dir) / task
             run = _Task.prepare(
                 adapter, task, task, episodes, seed, model, task_specs[task], players
@@ -490,7 +525,7 @@ def run_group(
     for method in methods:
         rows = {task: r[method] for task, r in per_task.items()}
         results[method] = {
-            "env": group,
+            "env": label,
             "method": method,
             "seed": seed,
             **_means(rows.values()),

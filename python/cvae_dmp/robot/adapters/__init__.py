@@ -31,6 +31,7 @@ from __future__ import annotations
 from cvae_dmp.robot.adapters.base import ENTRIES, Adapter, displacement, environments
 from cvae_dmp.robot.adapters.metaworld import (
     DIFFICULTY,
+    FEW_SHOT,
     MT10_TASKS,
     MT50_TASKS,
     MetaWorldAdapter,
@@ -43,6 +44,7 @@ __all__ = [
     "DIFFICULTY",
     "ENTRIES",
     "ENV_NAMES",
+    "FEW_SHOT",
     "GROUPS",
     "MT10_TASKS",
     "MT50_TASKS",

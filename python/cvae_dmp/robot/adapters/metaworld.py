@@ -41,7 +41,15 @@ import numpy as np
 from cvae_dmp.robot.adapters.base import Adapter
 from cvae_dmp.robot.teacher import Policy
 
-__all__ = ["DIFFICULTY", "EXTRA", "MOCAP_STEP", "MT10_TASKS", "MT50_TASKS", "MetaWorldAdapter"]
+__all__ = [
+    "DIFFICULTY",
+    "EXTRA",
+    "FEW_SHOT",
+    "MOCAP_STEP",
+    "MT10_TASKS",
+    "MT50_TASKS",
+    "MetaWorldAdapter",
+]
 
 #: What to install for this family.
 EXTRA = "pip install 'cvae_dmp[metaworld]'"
@@ -52,6 +60,11 @@ MOCAP_STEP = 0.01
 def _v3(names: str) -> tuple[str, ...]:
     """The Meta-World task names of space-separated base names (``"push"`` -> ``push-v3``)."""
     return tuple(f"{name}-v3" for name in names.split())
+
+
+def _among(tasks: tuple[str, ...], left_out: str) -> tuple[str, ...]:
+    """``tasks`` without the space-separated base names ``left_out``."""
+    return tuple(task for task in tasks if task not in _v3(left_out))
 
 
 #: The fifty tasks, in ``metaworld.env_dict.MT50_V3``'s order.
@@ -71,6 +84,22 @@ MT10_TASKS: tuple[str, ...] = _v3(
     "reach push pick-place door-open drawer-open drawer-close button-press-topdown "
     "peg-insert-side window-open window-close"
 )
+#: Meta-World's meta-learning benchmarks (``metaworld.env_dict.ML45_V3``, ``ML10_V3``): the
+#: tasks a model is trained on, and the held-out ones it is to learn from a few
+#: demonstrations, in MT50's order.
+FEW_SHOT: dict[str, dict[str, tuple[str, ...]]] = {
+    "ml45": {
+        "train": _among(MT50_TASKS, "bin-picking box-close door-lock door-unlock hand-insert"),
+        "test": _v3("bin-picking box-close door-lock door-unlock hand-insert"),
+    },
+    "ml10": {
+        "train": _v3(
+            "basketball button-press-topdown door-open drawer-close pick-place "
+            "peg-insert-side push reach sweep window-open"
+        ),
+        "test": _v3("door-close drawer-open lever-pull shelf-place sweep-into"),
+    },
+}
 #: MT50's tasks by difficulty, as DP3 and Masked World Models group them.
 DIFFICULTY: dict[str, tuple[str, ...]] = {
     "easy": _v3(
