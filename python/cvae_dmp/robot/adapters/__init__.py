@@ -18,9 +18,10 @@ env name                  adapter             gymnasium id
 
 :data:`GROUPS` names sets of env names recorded together: ``mt10`` and ``mt50``, the ten and
 the fifty Meta-World tasks (``cvae-dmp demos --env mt50``); :data:`DIFFICULTY` splits MT50
-into its ``easy``, ``medium``, ``hard`` and ``very-hard`` groups; :func:`expand` turns a name
-into its env names; :func:`skill_env` names the env whose demonstrations teach an env's
-skill (an obstacle scene's is its plain task's).
+into its ``easy``, ``medium``, ``hard`` and ``very-hard`` groups; :data:`FEW_SHOT` holds the
+train and held-out tasks of ML45 and ML10 (:mod:`cvae_dmp.robot.few_shot`); :func:`expand`
+turns a name into its env names; :func:`skill_env` names the env whose demonstrations teach
+an env's skill (an obstacle scene's is its plain task's).
 
 >>> adapter, task = resolve("panda-push")
 >>> env = adapter.make(task)
