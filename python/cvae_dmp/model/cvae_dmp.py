@@ -195,14 +195,7 @@ class CVAEDMP:
         ConfigError
             If the DMP configuration does not fit the data.
         """
-        if not isinstance(dataset, Dataset):
-            raise ArgumentTypeError(
-                f"dataset: expected a cvae_dmp.Dataset, got {type(dataset).__name__}"
-            )
-        counts = np.bincount(dataset.labels, minlength=dataset.n_tasks)
-        if (counts == 0).any():
-            empty = [dataset.task_names[i] for i in np.flatnonzero(counts == 0)]
-            raise DataError(f"dataset: tasks {empty} have no trajectories")
+        _check_dataset(dataset)
         cfg = self.config
         if len(dataset) * (1 + cfg.augment_per_demo) < 2:
             raise DataError(
@@ -324,17 +317,10 @@ class CVAEDMP:
             model is then left as it was.
         """
         self._require_fitted()
-        if not isinstance(dataset, Dataset):
-            raise ArgumentTypeError(
-                f"dataset: expected a cvae_dmp.Dataset, got {type(dataset).__name__}"
-            )
+        _check_dataset(dataset)
         known = [name for name in dataset.task_names if name in self.task_names]
         if known:
             raise DataError(f"dataset: the model already has the tasks {known}")
-        counts = np.bincount(dataset.labels, minlength=dataset.n_tasks)
-        if (counts == 0).any():
-            empty = [dataset.task_names[i] for i in np.flatnonzero(counts == 0)]
-            raise DataError(f"dataset: tasks {empty} have no trajectories")
         if (dataset.n_steps, dataset.n_dims) != (self.dmp.n_steps, self.dmp.n_dims):
             raise DataError(
                 f"dataset: trajectories of L={dataset.n_steps}, d={dataset.n_dims}; the model's "
@@ -355,65 +341,55 @@ class CVAEDMP:
         x = ((force.float() - new_mean[labels]) / new_std[labels]).contiguous()
         demo_context = self._context_of(dataset)
         context = None if demo_context is None else torch.cat((demo_context, demo_context[source]))
+        with self._restored_on_failure():
+            cfg, n_old = self.config, len(self.task_names)
+            known_network, known_scale = self.network, self.task_scale
+            self.task_names = self.task_names + dataset.task_names
+            with torch.random.fork_rng():
+                self.network = self._new_network()
+            trained, frozen = _grow(known_network, self.network)
+            for parameter in self.network.parameters():
+                parameter.requires_grad_(any(parameter is weight for weight in trained))
+            self.force_mean = torch.cat((self.force_mean, new_mean)).contiguous()
+            self.force_std = torch.cat((self.force_std, new_std)).contiguous()
+            self.demonstrations = demonstrations
+
+            def restore_frozen() -> None:
+                with torch.no_grad():
+                    for weight, (columns, values) in zip(trained, frozen, strict=True):
+                        weight[:, columns] = values
+
+            self._train(x, labels + n_old, context, progress, trained, restore_frozen)
+            self.network.requires_grad_(True)
+            scale = torch.ones(n_new, self.dmp.n_dims, dtype=torch.float64)
+            if cfg.task_scale:
+                scale = self._fit_task_scale()[n_old:]
+            self.task_scale = torch.cat((known_scale, scale))
+            ones = torch.ones(n_new, dtype=torch.float64)
+            self.latent_scale = torch.cat((self.latent_scale, ones))
+            if cfg.calibrate_prior:
+                self.latent_scale = self._fit_latent_scale(
+                    demonstrations, range(n_old, n_old + n_new)
+                )
+            problem = self._problem()
+            if problem is not None:
+                raise DataError(
+                    f"adding tasks gave a model that is not usable ({problem}); the model is "
+                    f"unchanged; check the demonstrations"
+                )
+        return self
+
+    @contextmanager
+    def _restored_on_failure(self) -> Iterator[None]:
+        """Puts the trained state (:data:`_TRAINED_STATE`) back where the block raises
+        anything, an interrupt too: nothing half-changed is left."""
         saved = {name: getattr(self, name) for name in _TRAINED_STATE}
         try:
-            self._learn_added(
-                dataset, demonstrations, x, labels, context, new_mean, new_std, progress
-            )
-        except BaseException:  # an interrupt too: nothing half-added is left
+            yield
+        except BaseException:
             for name, value in saved.items():
                 setattr(self, name, value)
             raise
-        return self
-
-    def _learn_added(
-        self,
-        dataset: Dataset,
-        demonstrations: Dataset,
-        x: torch.Tensor,
-        labels: torch.Tensor,
-        context: torch.Tensor | None,
-        mean: torch.Tensor,
-        spread: torch.Tensor,
-        progress: bool,
-    ) -> None:
-        """:meth:`add_tasks` once its inputs are checked: grow the network, train the new
-        columns on ``x`` (B, L, d) of the new tasks' ``labels`` (B,), set their statistics
-        ``mean`` and ``spread`` (K_new, L, d) and scales. Raises DataError for an unusable
-        result (the caller restores the model)."""
-        cfg, n_old, n_new = self.config, len(self.task_names), dataset.n_tasks
-        known_network, known_scale = self.network, self.task_scale
-        self.task_names = self.task_names + dataset.task_names
-        with torch.random.fork_rng():
-            self.network = self._new_network()
-        trained, frozen = _grow(known_network, self.network)
-        for parameter in self.network.parameters():
-            parameter.requires_grad_(any(parameter is weight for weight in trained))
-        self.force_mean = torch.cat((self.force_mean, mean)).contiguous()
-        self.force_std = torch.cat((self.force_std, spread)).contiguous()
-        self.demonstrations = demonstrations
-
-        def restore_frozen() -> None:
-            with torch.no_grad():
-                for weight, (columns, values) in zip(trained, frozen, strict=True):
-                    weight[:, columns] = values
-
-        self._train(x, labels + n_old, context, progress, trained, restore_frozen)
-        self.network.requires_grad_(True)
-        scale = torch.ones(n_new, self.dmp.n_dims, dtype=torch.float64)
-        if cfg.task_scale:
-            scale = self._fit_task_scale()[n_old:]
-        self.task_scale = torch.cat((known_scale, scale))
-        ones = torch.ones(n_new, dtype=torch.float64)
-        self.latent_scale = torch.cat((self.latent_scale, ones))
-        if cfg.calibrate_prior:
-            self.latent_scale = self._fit_latent_scale(demonstrations, range(n_old, n_old + n_new))
-        problem = self._problem()
-        if problem is not None:
-            raise DataError(
-                f"adding tasks gave a model that is not usable ({problem}); the model is "
-                f"unchanged; check the demonstrations"
-            )
 
     def _new_network(self) -> CVAE:
         """An untrained network of the sizes of ``dmp``, ``config`` and ``task_names``."""
@@ -1106,6 +1082,19 @@ class CVAEDMP:
         for name in (*_TRAINED_STATE, "context_widths"):
             setattr(other, name, getattr(self, name))
         return other
+
+
+def _check_dataset(dataset: object) -> None:
+    """Raise ArgumentTypeError for what is not a Dataset, DataError for a task of it
+    without trajectories."""
+    if not isinstance(dataset, Dataset):
+        raise ArgumentTypeError(
+            f"dataset: expected a cvae_dmp.Dataset, got {type(dataset).__name__}"
+        )
+    counts = np.bincount(dataset.labels, minlength=dataset.n_tasks)
+    if (counts == 0).any():
+        empty = [dataset.task_names[i] for i in np.flatnonzero(counts == 0)]
+        raise DataError(f"dataset: tasks {empty} have no trajectories")
 
 
 #: The trained state beside the configs (what :meth:`CVAEDMP.add_tasks` changes, and

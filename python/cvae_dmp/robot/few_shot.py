@@ -110,9 +110,8 @@ def few_shot_models(
     Raises
     ------
     ValueError
-        For an unknown benchmark, bad ``shots``, demonstrations of a held-out task from
-        which no outline is found; :class:`~cvae_dmp.errors.DataError` for a model that
-        already holds a held-out task.
+        For an unknown benchmark, bad ``shots``, a model that already holds strokes of a
+        held-out task, or demonstrations of a held-out task from which no outline is found.
     """
     _check(benchmark, shots, None)
     train, test = FEW_SHOT[benchmark]["train"], FEW_SHOT[benchmark]["test"]
