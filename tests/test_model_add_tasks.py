@@ -2,11 +2,16 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
+import torch
 from cvae_dmp import CVAEDMP, Dataset
+from cvae_dmp.dynamics import inverse_dynamics
 from cvae_dmp.errors import ArgumentTypeError, DataError
 from cvae_dmp.model import ModelConfig
+from cvae_dmp.model.frame import to_canonical
 
 CONFIG = ModelConfig(epochs=60, batch_size=64, augment_per_demo=10, max_steps=600)
 OLD, NEW = ("0", "1", "2", "3", "4"), ("7", "9")
@@ -27,6 +32,26 @@ def _error(model: CVAEDMP, data: Dataset, task: str) -> float:
     demos = data.of_task(task)
     generated = model.generate(task, demos[:, 0], demos[:, -1], sample=False).positions
     return float(np.sqrt(((generated - demos) ** 2).mean()))
+
+
+def _canonical_force(model: CVAEDMP, demos: np.ndarray) -> np.ndarray:
+    """The demos' canonical forces (inverse dynamics), shape (B, L, d)."""
+    y = torch.from_numpy(demos)
+    return inverse_dynamics(to_canonical(y, y[:, 0], y[:, -1], model.dmp).numpy(), model.dmp)
+
+
+def _reconstruction_error(model: CVAEDMP, data: Dataset, task: str) -> float:
+    """RMS distance of the task's demos' forces, encoded to their posterior means and
+    decoded, from those forces, in the task's force spread."""
+    index = model.task_names.index(task)
+    force = torch.from_numpy(_canonical_force(model, data.of_task(task)))
+    tasks = torch.full((len(force),), index)
+    mean, std = model.force_mean[index], model.force_std[index]
+    with torch.no_grad():
+        condition = model.network.condition(tasks)
+        latent, _ = model.network.encoder(((force - mean) / std).float(), condition)
+        decoded = model.force_decoder(latent, tasks)
+    return float((((decoded - force) / std) ** 2).mean().sqrt())
 
 
 #: With one force normalisation for all tasks the new columns carry the whole shape and take
@@ -51,11 +76,33 @@ def test_added_tasks_are_learned_and_the_known_ones_kept(data: Dataset, normalis
     np.testing.assert_array_equal(model.latent_scale[: len(OLD)], scale_before)
     scratch = CVAEDMP(model.config).fit(data, progress=False)
     for task in NEW:
-        # near what a model trained on every task from scratch generates; with one
-        # normalisation, far from where the new columns started (the known tasks' mean)
+        # the mean generation near what a model trained on every task from scratch
+        # generates; the demos' own latents decoded near them, nearer than after one step
         assert _error(model, data, task) < 1.5 * _error(scratch, data, task)
-        if normalise == "global":
-            assert _error(model, data, task) < 0.75 * _error(one_step, data, task)
+        trained, started = (_reconstruction_error(m, data, task) for m in (model, one_step))
+        assert trained < 0.98 * started
+
+
+@pytest.mark.parametrize(("normalise", "context"), [("global", ()), ("task", ("goal",))])
+def test_an_added_tasks_mean_latent_gives_its_demos_mean_force(
+    data: Dataset, normalise: str, context: tuple[str, ...]
+) -> None:
+    """Whatever the new column learned (here one step), ``z = 0`` at the demos' contexts
+    decodes to the mean of the demos' canonical forces (their inverse dynamics)."""
+    goals = {"goal": data.trajectories[:, -1]}
+    data = Dataset(data.trajectories, data.labels, data.task_names, goals)
+    config = replace(CONFIG, normalise_force=normalise, context=context)
+    model = CVAEDMP(config).fit(data.subset(OLD), progress=False)
+    model = model.with_config(epochs=1, max_steps=1).add_tasks(data.subset(NEW), progress=False)
+    for task in NEW:
+        demos = data.of_task(task)
+        wanted = _canonical_force(model, demos)
+        tasks = torch.full((len(demos),), model.task_names.index(task))
+        goals = torch.from_numpy(demos[:, -1]) if context else None
+        with torch.no_grad():
+            got = model.force_decoder(torch.zeros(len(demos), config.latent_dim), tasks, goals)
+        scale = np.abs(wanted).max()
+        np.testing.assert_allclose(got.mean(0).numpy(), wanted.mean(0), atol=1e-5 * scale)
 
 
 def test_a_model_with_added_tasks_saves_and_loads(data: Dataset, tmp_path) -> None:

@@ -289,7 +289,9 @@ class CVAEDMP:
         task's condition is zero on the new columns, so its generations do not change (up
         to the rounding of the wider matrix products). With ``normalise_force="task"``
         each new task's force is standardised by its own statistics, with ``"global"`` by
-        the model's. The new tasks' prior scale is calibrated as :meth:`fit` does.
+        the model's; after training, each new task's force mean is shifted so that its mean
+        latent generates its demonstrations' mean force. The new tasks' prior scale is
+        calibrated as :meth:`fit` does.
 
         Parameters
         ----------
@@ -361,6 +363,7 @@ class CVAEDMP:
 
             self._train(x, labels + n_old, context, progress, trained, restore_frozen)
             self.network.requires_grad_(True)
+            self.force_mean = self._recentred_mean(dataset, force[: len(dataset)], n_old)
             scale = torch.ones(n_new, self.dmp.n_dims, dtype=torch.float64)
             if cfg.task_scale:
                 scale = self._fit_task_scale()[n_old:]
@@ -378,6 +381,31 @@ class CVAEDMP:
                     f"unchanged; check the demonstrations"
                 )
         return self
+
+    def _recentred_mean(self, dataset: Dataset, force: torch.Tensor, n_old: int) -> torch.Tensor:
+        """:attr:`force_mean` with each new task's (index ``n_old`` on) shifted so that its
+        mean latent, at its demonstrations' contexts, decodes to their mean force: one task
+        column alone does not fit the decoder's output to it.
+
+        ``force`` (B, L, d) float64 are ``dataset``'s demonstrations' canonical forces.
+
+        Returns
+        -------
+        torch.Tensor, shape (K, L, d), of :attr:`force_mean`'s dtype
+        """
+        contexts = self._context_of(dataset)
+        mean = self.force_mean.clone()
+        for task in range(dataset.n_tasks):
+            rows = torch.from_numpy(np.flatnonzero(dataset.labels == task))
+            index = n_old + task
+            tasks = torch.full((len(rows),), index)
+            context = None if contexts is None else contexts[rows]
+            with torch.no_grad():
+                decoded = self.force_decoder(
+                    torch.zeros(len(rows), self.config.latent_dim), tasks, context
+                )
+            mean[index] += force[rows].mean(0) - decoded.mean(0)
+        return mean.contiguous()
 
     @contextmanager
     def _restored_on_failure(self) -> Iterator[None]:
