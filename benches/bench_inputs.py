@@ -52,3 +52,31 @@ def make_inputs(
         demos=np.ascontiguousarray(demos),
         points=rng.uniform(0.0, 1.0, (N_VIA_POINTS, n_dims)),
     )
+
+
+@dataclass(frozen=True)
+class OrientationInputs:
+    """One batch of orientation inputs: unit quaternions (w, x, y, z), tangent forces."""
+
+    force: np.ndarray  # (B, L, 3)
+    q0: np.ndarray  # (B, 4)
+    goal: np.ndarray  # (B, 4)
+    weights: np.ndarray  # (B, 3, N)
+
+    @property
+    def batch(self) -> int:
+        return self.force.shape[0]
+
+
+def make_orientation_inputs(
+    batch: int, n_steps: int = N_STEPS, n_basis: int = N_BASIS, seed: int = 0
+) -> OrientationInputs:
+    """Random unit starts and goals, tangent forces and weights."""
+    rng = np.random.default_rng(seed)
+    q0, goal = (rng.normal(size=(batch, 4)) for _ in range(2))
+    return OrientationInputs(
+        force=20.0 * rng.normal(size=(batch, n_steps, 3)),
+        q0=q0 / np.linalg.norm(q0, axis=1, keepdims=True),
+        goal=goal / np.linalg.norm(goal, axis=1, keepdims=True),
+        weights=20.0 * rng.normal(size=(batch, 3, n_basis)),
+    )

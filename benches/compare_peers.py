@@ -4,7 +4,9 @@
 
 Before any timing, every implementation of the exact recurrence of docs/dynamics.md (ours, a
 batched torch loop, a plain C loop) must agree with the others to 1e-9 on one input, gradients
-included, or the script stops. Each row is then timed with time.perf_counter: a warm-up, calls
+included, or the script stops; so must the orientation systems of docs/orientation.md (ours
+and torch loops of both formulations, and movement_primitives' CartesianDMP, Ude's, fed the
+same forcing samples). Each row is then timed with time.perf_counter: a warm-up, calls
 grouped so that one sample lasts at least `min_sample_s`, the median of `repeat` samples. Peers
 that take one trajectory per call are timed on at most PER_TRAJECTORY_SAMPLE trajectories and
 scaled linearly to the batch (the table says so). The "ours, 1 thread" rows come from a
@@ -34,7 +36,15 @@ from pathlib import Path
 
 import numpy as np
 import torch
-from bench_inputs import N_BASIS, N_DIMS, N_STEPS, Inputs, make_inputs
+from bench_inputs import (
+    N_BASIS,
+    N_DIMS,
+    N_STEPS,
+    Inputs,
+    OrientationInputs,
+    make_inputs,
+    make_orientation_inputs,
+)
 
 try:
     import cvae_dmp
@@ -58,6 +68,9 @@ OURS, OURS_1T = "ours", "ours, 1 thread"
 MP_RK4 = "movement_primitives (open_loop defaults: rk4-cython)"
 MP_EULER = "movement_primitives (euler-cython, int_dt = dt)"
 TORCH_LOOP, TORCH_AUTOGRAD, C_LOOP = "torch loop", "torch loop, autograd", "C loop"
+OURS_UDE, TORCH_LOOP_UDE = "ours, Ude's formulation", "torch loop, Ude's formulation"
+MP_CARTESIAN = "movement_primitives CartesianDMP (cython, int_dt = dt)"
+MP_CARTESIAN_DEFAULT = "movement_primitives CartesianDMP (open_loop defaults: int_dt = 1 ms)"
 
 # case -> (batch sizes, what one call computes)
 CASES = {
@@ -66,7 +79,11 @@ CASES = {
     "generate": ((1, 100, 10_000), "weights (B, d, N) -> forcing -> y"),
     "generate + backward": ((100,), "weights -> y, loss y.sum(), backward to the weights"),
     "imitate": ((1, 100), "demonstration y (B, L, d) -> weights"),
+    "orientation rollout": ((1, 100, 10_000), "tangent force (B, L, 3) -> quaternions (B, L, 4)"),
+    "orientation rollout + backward": ((100,), "force -> q, loss q.sum(), backward to the force"),
+    "orientation generate": ((1, 100), "weights (B, 3, N) -> forcing -> quaternions"),
 }
+ORIENTATION_CASES = {case for case in CASES if case.startswith("orientation")}
 
 # (target, case, batch, peer, reference, minimum of peer time / reference time); the batch is
 # appended to the target's text
@@ -88,6 +105,22 @@ TARGETS = [
     *(
         ("per core within 2x of the C loop (C / ours 1 thread)", "rollout", b, C_LOOP, OURS_1T, 0.5)
         for b in (100, 10_000)
+    ),
+    (
+        f"orientations >= 100x faster per trajectory than {MP_CARTESIAN}",
+        "orientation generate",
+        100,
+        MP_CARTESIAN,
+        OURS,
+        100,
+    ),
+    (
+        "orientation rollout >= 5x faster than the torch loop",
+        "orientation rollout",
+        10_000,
+        TORCH_LOOP,
+        OURS,
+        5,
     ),
 ]
 
@@ -119,13 +152,14 @@ class Row:
     impl: str
     seconds: float | None  # one call on the whole batch; None when unavailable
     note: str = ""
+    dims: int = N_DIMS  # 3 for orientations (the tangent space)
 
     @property
     def ns_per_element(self) -> float | None:
         """Nanoseconds per trajectory x step x dimension."""
         if self.seconds is None:
             return None
-        return self.seconds * 1e9 / (self.batch * N_STEPS * N_DIMS)
+        return self.seconds * 1e9 / (self.batch * N_STEPS * self.dims)
 
 
 # --- the recurrence, in torch and in C ---------------------------------------------------------
@@ -140,6 +174,49 @@ def torch_loop(force: torch.Tensor, y0: torch.Tensor, goal: torch.Tensor) -> tor
         y = y + A * z
         ys.append(y)
     return torch.stack(ys, dim=1)
+
+
+def quaternion_product(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    """Hamilton products of (..., 4) quaternions (w, x, y, z)."""
+    aw, av, bw, bv = a[..., :1], a[..., 1:], b[..., :1], b[..., 1:]
+    vector = aw * bv + bw * av + torch.linalg.cross(av, bv, dim=-1)
+    return torch.cat((aw * bw - (av * bv).sum(-1, keepdim=True), vector), -1)
+
+
+def conjugate(q: torch.Tensor) -> torch.Tensor:
+    return q * torch.tensor([1.0, -1.0, -1.0, -1.0], dtype=q.dtype)
+
+
+def rotation_vector(p: torch.Tensor) -> torch.Tensor:
+    """2 log(p) of (..., 4) unit quaternions, taken with w >= 0 (no rotation exactly zero)."""
+    p = torch.where(p[..., :1] < 0, -p, p)
+    n = p[..., 1:].norm(dim=-1, keepdim=True)
+    return 2 * torch.atan2(n, p[..., :1]) / n * p[..., 1:]
+
+
+def quaternion_of(y: torch.Tensor) -> torch.Tensor:
+    """exp(y / 2) of (..., 3) rotation vectors (none exactly zero)."""
+    theta = y.norm(dim=-1, keepdim=True)
+    return torch.cat((torch.cos(theta / 2), torch.sin(theta / 2) / theta * y), -1)
+
+
+def torch_orientation_loop(
+    force: torch.Tensor, q0: torch.Tensor, goal: torch.Tensor, formulation: str
+) -> torch.Tensor:
+    """The orientation rollouts of docs/orientation.md as plain batched torch loops (z0 = 0,
+    scale 1): the position loop on the rotation vector from the goal ("log"), or Ude's."""
+    if formulation == "log":
+        y0 = rotation_vector(quaternion_product(q0, conjugate(goal)))
+        y = torch_loop(force, y0, torch.zeros_like(y0))
+        return quaternion_product(quaternion_of(y), goal[:, None])
+    q, eta = q0, torch.zeros_like(q0[:, 1:])
+    qs = [q]
+    for k in range(force.shape[1] - 1):
+        error = rotation_vector(quaternion_product(goal, conjugate(q)))
+        eta = eta + A * (ALPHA_Z * (BETA_Z * error - eta) + force[:, k])
+        q = quaternion_product(quaternion_of(A * eta), q)
+        qs.append(q)
+    return torch.stack(qs, dim=1)
 
 
 class CLoop:
@@ -186,12 +263,15 @@ def forward_backward(
     return run
 
 
-def ours_config():
-    """Our configuration, with the constants the torch and C loops use."""
+def ours_config(n_dims: int = N_DIMS):
+    """Our configuration, with the constants the torch and C loops use (the orientations':
+    ``n_dims = 3`` and no scaling, as movement_primitives' CartesianDMP)."""
     if cvae_dmp is None:
         raise UnavailableError(OURS_MISSING)
+    extra = {"scaling": "none"} if n_dims == 3 else {}
     return cvae_dmp.DMPConfig(
-        n_dims=N_DIMS,
+        **extra,
+        n_dims=n_dims,
         n_basis=N_BASIS,
         n_steps=N_STEPS,
         alpha_z=ALPHA_Z,
@@ -257,6 +337,74 @@ def c_rollout(c_loop: CLoop | UnavailableError, x: Inputs) -> Bench:
     if isinstance(c_loop, UnavailableError):
         raise c_loop
     return Bench(lambda: c_loop(x.force, x.y0, x.goal), note="one ctypes call, one thread")
+
+
+def ours_orientation_rollout(formulation: str, x: OrientationInputs) -> Bench:
+    cfg, rollout = ours_config(3), cvae_dmp.orientation.rollout
+    return Bench(
+        lambda: rollout(x.force, x.q0, x.goal, cfg, formulation=formulation),
+        note="numpy in and out",
+    )
+
+
+def ours_orientation_rollout_backward(x: OrientationInputs) -> Bench:
+    cfg, rollout = ours_config(3), cvae_dmp.orientation.rollout
+    force, q0, goal = tensors(x.force, x.q0, x.goal)
+    return Bench(
+        forward_backward(force, lambda f: rollout(f, q0, goal, cfg)),
+        note="torch in and out, Rust adjoint",
+    )
+
+
+def ours_orientation_generate(formulation: str, x: OrientationInputs) -> Bench:
+    cfg, orientation = ours_config(3), cvae_dmp.orientation
+
+    def run() -> np.ndarray:
+        force = orientation.forcing(x.weights, cfg, x.q0, x.goal)
+        return orientation.rollout(force, x.q0, x.goal, cfg, formulation=formulation)
+
+    return Bench(run, note="forcing + rollout, numpy")
+
+
+def torch_orientation_rollout(formulation: str, x: OrientationInputs) -> Bench:
+    force, q0, goal = tensors(x.force, x.q0, x.goal)
+    return Bench(
+        lambda: torch_orientation_loop(force, q0, goal, formulation),
+        note=f"{torch.get_num_threads()} threads",
+    )
+
+
+def torch_orientation_rollout_backward(x: OrientationInputs) -> Bench:
+    force, q0, goal = tensors(x.force, x.q0, x.goal)
+    return Bench(
+        forward_backward(force, lambda f: torch_orientation_loop(f, q0, goal, "log")),
+        note=f"autograd through the unrolled loop, {torch.get_num_threads()} threads",
+    )
+
+
+def movement_primitives_cartesian(int_dt: float):
+    """movement_primitives' CartesianDMP with our constants (Ude's orientation system)."""
+    return import_peer("movement_primitives.dmp").CartesianDMP(
+        execution_time=RUN_TIME,
+        dt=DT,
+        n_weights_per_dim=N_BASIS,
+        int_dt=int_dt,
+        alpha_y=ALPHA_Z,
+        beta_y=BETA_Z,
+    )
+
+
+def movement_primitives_cartesian_generate(int_dt: float, x: OrientationInputs) -> Bench:
+    dmp = movement_primitives_cartesian(int_dt)
+
+    def run_one(i: int) -> None:
+        dmp.forcing_term_rot.weights_[:] = x.weights[i]
+        dmp.configure(start_y=np.r_[0.0, 0.0, 0.0, x.q0[i]], goal_y=np.r_[1.0, 1.0, 1.0, x.goal[i]])
+        dmp.open_loop(quaternion_step_function="cython")
+
+    bench = per_trajectory(x, run_one)
+    bench.note += "; its position (3 dims) is integrated too"
+    return bench
 
 
 def import_peer(module: str):
@@ -414,6 +562,24 @@ def implementations(c_loop: CLoop | UnavailableError) -> list[Impl]:
         Impl("imitate", "movement_primitives", movement_primitives_imitate),
         Impl("imitate", "pydmps", pydmps_imitate),
         Impl("imitate", "mp_pytorch", mp_pytorch_imitate),
+        Impl("orientation rollout", OURS, partial(ours_orientation_rollout, "log")),
+        Impl("orientation rollout", OURS_UDE, partial(ours_orientation_rollout, "ude")),
+        Impl("orientation rollout", TORCH_LOOP, partial(torch_orientation_rollout, "log")),
+        Impl("orientation rollout", TORCH_LOOP_UDE, partial(torch_orientation_rollout, "ude")),
+        Impl("orientation rollout + backward", OURS, ours_orientation_rollout_backward),
+        Impl("orientation rollout + backward", TORCH_AUTOGRAD, torch_orientation_rollout_backward),
+        Impl("orientation generate", OURS, partial(ours_orientation_generate, "log")),
+        Impl("orientation generate", OURS_UDE, partial(ours_orientation_generate, "ude")),
+        Impl(
+            "orientation generate",
+            MP_CARTESIAN,
+            partial(movement_primitives_cartesian_generate, DT),
+        ),
+        Impl(
+            "orientation generate",
+            MP_CARTESIAN_DEFAULT,
+            partial(movement_primitives_cartesian_generate, 0.001),
+        ),
     ]
 
 
@@ -441,6 +607,8 @@ def check_agreement(c_loop: CLoop | UnavailableError) -> dict[str, float]:
             ("ours y (torch)", "y", y_ours.detach().numpy()),
             ("ours adjoint vs autograd", "grad", ours_force.grad.numpy()),
         ]
+    if cvae_dmp is not None:
+        candidates += orientation_candidates(references)
     errors = {}
     for what, key, value in candidates:
         reference = references[key]
@@ -450,6 +618,43 @@ def check_agreement(c_loop: CLoop | UnavailableError) -> dict[str, float]:
     if bad:
         raise SystemExit(f"implementations of the recurrence disagree beyond {TOLERANCE}: {bad}")
     return errors
+
+
+def orientation_candidates(references: dict[str, np.ndarray]) -> list[tuple[str, str, object]]:
+    """Our orientation rollouts against the torch loops (values and the log-space system's
+    gradient) and Ude's against movement_primitives' CartesianDMP; adds the references."""
+    x = make_orientation_inputs(16, seed=1)
+    cfg, rollout = ours_config(3), cvae_dmp.orientation.rollout
+    force, q0, goal = tensors(x.force, x.q0, x.goal)
+    force.requires_grad_()
+    q_ref = torch_orientation_loop(force, q0, goal, "log")
+    q_ref.sum().backward()
+    references["q (log)"] = q_ref.detach().numpy()
+    references["grad q (log)"] = force.grad.numpy()
+    references["q (Ude)"] = torch_orientation_loop(force, q0, goal, "ude").detach().numpy()
+    ours_force = torch.from_numpy(x.force).requires_grad_()
+    rollout(ours_force, q0, goal, cfg).sum().backward()
+    candidates = [
+        ("ours q (log)", "q (log)", rollout(x.force, x.q0, x.goal, cfg)),
+        ("ours orientation adjoint vs autograd", "grad q (log)", ours_force.grad.numpy()),
+        ("ours q (Ude)", "q (Ude)", rollout(x.force, x.q0, x.goal, cfg, formulation="ude")),
+    ]
+    try:
+        dmp = movement_primitives_cartesian(DT)
+    except UnavailableError:
+        return candidates
+    # its step k -> k + 1 takes the forcing at t[k + 1]: the same samples, given to ours
+    weights, their_q, our_force = x.weights[0], [], np.zeros((N_STEPS, 3))
+    dmp.forcing_term_rot.weights_[:] = weights
+    dmp.configure(start_y=np.r_[0.0, 0.0, 0.0, x.q0[0]], goal_y=np.r_[1.0, 1.0, 1.0, x.goal[0]])
+    times, poses = dmp.open_loop(quaternion_step_function="cython")
+    term = dmp.forcing_term_rot
+    our_force[:-1] = [term.forcing_term(term.phase(t)).squeeze() for t in times[1:]]
+    their_q = poses[:, 3:]
+    references["q (CartesianDMP)"] = their_q
+    ours = rollout(our_force, x.q0[0], x.goal[0], cfg, formulation="ude")
+    candidates.append(("ours q (Ude) vs CartesianDMP", "q (CartesianDMP)", ours))
+    return candidates
 
 
 # --- timing ------------------------------------------------------------------------------------
@@ -474,15 +679,17 @@ def seconds_per_call(fn: Callable[[], object], repeat: int, min_sample_s: float)
 def time_rows(impls: list[Impl], repeat: int, min_sample_s: float) -> list[Row]:
     rows = []
     for case, (batches, _) in CASES.items():
+        orientations = case in ORIENTATION_CASES
         for batch in batches:
-            inputs = make_inputs(batch)
+            inputs = make_orientation_inputs(batch) if orientations else make_inputs(batch)
+            dims = inputs.force.shape[2]
             for impl in (impl for impl in impls if impl.case == case):
                 try:
                     bench = impl.make(inputs)
                     seconds = bench.scale * seconds_per_call(bench.fn, repeat, min_sample_s)
-                    rows.append(Row(case, batch, impl.name, seconds, bench.note))
+                    rows.append(Row(case, batch, impl.name, seconds, bench.note, dims))
                 except UnavailableError as why:
-                    rows.append(Row(case, batch, impl.name, None, f"skipped: {why}"))
+                    rows.append(Row(case, batch, impl.name, None, f"skipped: {why}", dims))
                 print(f"{case:20} B={batch:<6} {impl.name}", file=sys.stderr)
     return rows
 
@@ -572,7 +779,8 @@ def markdown(info: dict, settings: dict, checks: dict, rows: list[Row], goals: l
         f"- Load average (1 min) before / after the run: {load['before']:.2f} / "
         f"{load['after']:.2f} (other processes on the machine skew the timings).",
         f"- Versions: {versions}; {info['cc']}.",
-        f"- Setting: L = {N_STEPS}, d = {N_DIMS}, N = {N_BASIS}, float64; median of "
+        f"- Setting: L = {N_STEPS}, d = {N_DIMS} (orientations: quaternions, d = 3 in the "
+        f"tangent space), N = {N_BASIS}, float64; median of "
         f"{settings['repeat']} samples of at least {settings['min_sample_s'] * 1e3:g} ms each, "
         "after a warm-up.",
         f"- Cross-check before timing (largest difference to the torch loop / autograd, "

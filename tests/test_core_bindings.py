@@ -11,6 +11,9 @@ from cvae_dmp.dynamics.config import core_config
 CONFIG = core_config(DMPConfig())
 FORCE = np.zeros((2, 100, 2))
 ROWS = np.zeros((2, 2))
+TANGENT = core_config(DMPConfig(n_dims=3))
+FORCE_3, ROWS_3 = np.zeros((2, 100, 3)), np.zeros((2, 3))
+QUATERNIONS = np.tile([1.0, 0.0, 0.0, 0.0], (2, 1))
 CASES = {
     "rollout with a flat force": lambda: _core.rollout(CONFIG, np.zeros(7), ROWS, ROWS),
     "rollout with int arrays": lambda: _core.rollout(CONFIG, FORCE.astype(int), ROWS, ROWS),
@@ -33,6 +36,24 @@ CASES = {
     "non-contiguous input": lambda: _core.inverse_dynamics(CONFIG, FORCE[:, ::-1]),
     "negative count in a config": lambda: _core.Config(-1, 50, 100, 25, 6.25, 4, 1, 1, "none"),
     "unknown scaling": lambda: _core.Config(2, 50, 100, 25, 6.25, 4, 1, 1, "affine"),
+    "orientations of a 2-d config": lambda: _core.orientation_rollout(
+        CONFIG, "log", FORCE, QUATERNIONS, QUATERNIONS
+    ),
+    "unknown formulation": lambda: _core.orientation_rollout(
+        TANGENT, "cayley", FORCE_3, QUATERNIONS, QUATERNIONS
+    ),
+    "3-vector quaternions": lambda: _core.orientation_rollout(
+        TANGENT, "log", FORCE_3, QUATERNIONS[:, :3].copy(), QUATERNIONS
+    ),
+    "orientation adjoint with a short gradient": lambda: _core.orientation_rollout_adjoint(
+        TANGENT, "ude", FORCE_3, QUATERNIONS, QUATERNIONS, None, None, FORCE_3
+    ),
+    "orientation step with float indices": lambda: _core.orientation_step(
+        TANGENT, "ude", QUATERNIONS, ROWS_3, np.zeros(2), FORCE_3, QUATERNIONS
+    ),
+    "log map of zero quaternions": lambda: _core.orientation_log_map(
+        np.zeros((2, 5, 4)), QUATERNIONS
+    ),
 }
 
 

@@ -36,6 +36,7 @@ if TYPE_CHECKING:
         SingularError,
         UnknownTaskError,
     )
+    from cvae_dmp import orientation
     from cvae_dmp.model import CVAEDMP, Box
 
 __version__ = "0.1.0"
@@ -52,10 +53,14 @@ _MODULES = {
     "cvae_dmp.model": ["CVAEDMP", "Box"],
 }  # fmt: skip
 _LAZY = {name: module for module, names in _MODULES.items() for name in names}
+#: Public submodules, also imported on first use.
+_SUBMODULES = ("orientation",)
 
 
 def __getattr__(name: str) -> object:
     """The public name ``name``, imported from its module on first use."""
+    if name in _SUBMODULES:
+        return importlib.import_module(f"cvae_dmp.{name}")
     if name not in _LAZY:
         raise AttributeError(f"module 'cvae_dmp' has no attribute {name!r}")
     value = getattr(importlib.import_module(_LAZY[name]), name)
@@ -64,7 +69,7 @@ def __getattr__(name: str) -> object:
 
 
 def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(_LAZY))
+    return sorted(set(globals()) | set(_LAZY) | set(_SUBMODULES))
 
 
 __all__ = [
@@ -89,6 +94,7 @@ __all__ = [
     "fit_weights",
     "forcing",
     "inverse_dynamics",
+    "orientation",
     "rollout",
     "step",
     "via_point_distance",

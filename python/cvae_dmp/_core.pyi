@@ -139,3 +139,88 @@ def box_penetration_vjp(
     y: _Array[_F], centres: _Array[_F], half_extents: _Array[_F], grad: _Array[_F]
 ) -> tuple[_Array[_F], _Array[_F], _Array[_F]]:
     """Gradients (d y (B, L, d), d centres (B, M, k), d half_extents (B, M, k))."""
+
+# Orientations: unit quaternions (w, x, y, z), tangent arrays (..., 3), config.n_dims == 3,
+# formulation 'log' (the log-space system) or 'ude'.
+
+def orientation_log_map(q: _Array[_F], goal: _Array[_F]) -> _Array[_F]:
+    """Rotation vectors 2 log(q ⊗ conj(g)) (B, M, 3) of q (B, M, 4) from goals (B, 4)."""
+
+def orientation_exp_map(y: _Array[_F], goal: _Array[_F]) -> _Array[_F]:
+    """Unit quaternions exp(y / 2) ⊗ g (B, M, 4) of y (B, M, 3) from goals (B, 4)."""
+
+@overload
+def orientation_rollout(
+    config: Config,
+    formulation: str,
+    force: _Array[_F],
+    q0: _Array[_F],
+    goal: _Array[_F],
+    z0: _Array[_F] | None = None,
+    scale: _Array[_F] | None = None,
+    with_z: Literal[False] = False,
+) -> _Array[_F]:
+    """Orientations (B, L, 4) of tangent forces (B, L, 3) from q0, goal (B, 4)."""
+
+@overload
+def orientation_rollout(
+    config: Config,
+    formulation: str,
+    force: _Array[_F],
+    q0: _Array[_F],
+    goal: _Array[_F],
+    z0: _Array[_F] | None,
+    scale: _Array[_F] | None,
+    with_z: Literal[True],
+) -> tuple[_Array[_F], _Array[_F]]:
+    """Orientations (B, L, 4) and tangent scaled velocities (B, L, 3)."""
+
+def orientation_rollout_adjoint(
+    config: Config,
+    formulation: str,
+    force: _Array[_F],
+    q0: _Array[_F],
+    goal: _Array[_F],
+    z0: _Array[_F] | None,
+    scale: _Array[_F] | None,
+    grad_q: _Array[_F],
+    grad_z: _Array[_F] | None = None,
+) -> tuple[_Array[_F], _Array[_F], _Array[_F], _Array[_F], _Array[_F]]:
+    """Gradients (d force (B, L, 3), d q0 (B, 4), d z0 (B, 3), d goal (B, 4), d scale (B, 3))."""
+
+def orientation_inverse_dynamics(
+    config: Config,
+    formulation: str,
+    q: _Array[_F],
+    goal: _Array[_F] | None = None,
+    z0: _Array[_F] | None = None,
+) -> _Array[_F]:
+    """The tangent force (B, L, 3) that reproduces orientations q (B, L, 4) exactly."""
+
+def orientation_step(
+    config: Config,
+    formulation: str,
+    q: _Array[_F],
+    z: _Array[_F],
+    k: npt.NDArray[np.uint64],
+    force: _Array[_F],
+    goal: _Array[_F],
+    scale: _Array[_F] | None = None,
+    n_steps: int = 1,
+) -> tuple[_Array[_F], _Array[_F], npt.NDArray[np.uint64]]:
+    """Orientations q (B, 4), scaled velocities z (B, 3) and indices k (B,) advanced."""
+
+def orientation_forcing(
+    config: Config, weights: _Array[_F], q0: _Array[_F], goal: _Array[_F]
+) -> _Array[_F]:
+    """The tangent forcing (B, L, 3) of weights (B, 3, N) for q0, goal (B, 4)."""
+
+def orientation_forcing_vjp(
+    config: Config, weights: _Array[_F], q0: _Array[_F], goal: _Array[_F], grad_force: _Array[_F]
+) -> tuple[_Array[_F], _Array[_F], _Array[_F]]:
+    """Gradients (d weights (B, 3, N), d q0 (B, 4), d goal (B, 4))."""
+
+def orientation_fit_weights(
+    config: Config, formulation: str, q: _Array[_F], regularization: float
+) -> _Array[_F]:
+    """Ridge least-squares weights (B, 3, N) of orientation tracks (B, L, 4)."""

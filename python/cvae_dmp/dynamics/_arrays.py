@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 import torch
 
-from cvae_dmp.errors import ArgumentTypeError, DataError, ShapeError
+from cvae_dmp.errors import ArgumentTypeError, DataError, OutOfRangeError, ShapeError
 
 Array = np.ndarray | torch.Tensor
 
@@ -197,3 +197,39 @@ def to_numpy(value: Array | None) -> np.ndarray | None:
 def to_tensor(value: np.ndarray, like: torch.Tensor) -> torch.Tensor:
     """``value`` as a tensor on the device of ``like``."""
     return torch.from_numpy(value).to(like.device)
+
+
+#: The largest step index and step count (int64, the dtype of the returned indices).
+_MAX_INDEX = 2**63 - 1
+
+
+def check_step_count(n_steps: object) -> None:
+    """Raise for an ``n_steps`` of :func:`step` that is not an integer in [0, 2**63 - 1]."""
+    if isinstance(n_steps, bool) or not isinstance(n_steps, (int, np.integer)):
+        raise ArgumentTypeError(f"n_steps: expected an integer >= 0, got {n_steps!r}")
+    if not 0 <= n_steps <= _MAX_INDEX:
+        raise OutOfRangeError(f"n_steps: expected an integer in [0, 2**63 - 1], got {n_steps}")
+
+
+def step_indices(k: Array | int, call: Prepared, required: tuple[str, ...]) -> np.ndarray:
+    """The step indices ``k`` of a :func:`step` call as uint64, shape (B,), after checking
+    them and that the ``required`` state arrays were given."""
+    for name in required:
+        if call.arrays[name] is None:
+            raise ArgumentTypeError(f"{name}: expected an array, got None")
+    indices = np.asarray(k.detach().cpu() if isinstance(k, torch.Tensor) else k)
+    if indices.dtype.kind not in "iu":
+        raise ArgumentTypeError(f"k: expected integers, got dtype {indices.dtype}")
+    indices = np.broadcast_to(indices, (call.batch,)) if indices.ndim == 0 else indices
+    if indices.shape != (call.batch,):
+        raise ShapeError(f"k: expected shape ({call.batch},), got {indices.shape}")
+    if (indices < 0).any() or (indices > _MAX_INDEX).any():
+        raise OutOfRangeError("k: step indices must be in [0, 2**63 - 1]")
+    return np.ascontiguousarray(indices, dtype=np.uint64)
+
+
+def like(value: np.ndarray, reference: Array) -> Array:
+    """``value`` as the same kind as ``reference`` (a tensor on its device, or an array)."""
+    if isinstance(reference, torch.Tensor):
+        return torch.from_numpy(value).to(reference.device)
+    return value

@@ -122,3 +122,70 @@ class BoxPenetration(torch.autograd.Function):
         y, centres, half_extents = ctx.saved_tensors
         grads = _core.box_penetration_vjp(*map(to_numpy, (y, centres, half_extents, grad)))
         return tuple(to_tensor(g, y) for g in grads)
+
+
+class OrientationRollout(torch.autograd.Function):
+    """``orientation.rollout`` of tangent force ``(B, L, 3)`` from q0, goal ``(B, 4)`` and
+    z0, scale ``(B, 3)``, in either formulation."""
+
+    @staticmethod
+    def forward(
+        ctx: Any,
+        force: torch.Tensor,
+        q0: torch.Tensor,
+        goal: torch.Tensor,
+        z0: torch.Tensor | None,
+        scale: torch.Tensor | None,
+        config: DMPConfig,
+        formulation: str,
+        with_z: bool,
+    ) -> Any:
+        ctx.config, ctx.formulation = config, formulation
+        ctx.has = (z0 is not None, scale is not None)
+        ctx.save_for_backward(force, q0, goal, z0, scale)
+        arrays = map(to_numpy, (force, q0, goal, z0, scale))
+        out = _core.orientation_rollout(core_config(config), formulation, *arrays, with_z)
+        if with_z:
+            return to_tensor(out[0], force), to_tensor(out[1], force)
+        return to_tensor(out, force)
+
+    @staticmethod
+    @once_differentiable
+    def backward(ctx: Any, grad_q: torch.Tensor, grad_z: torch.Tensor | None = None) -> Any:
+        inputs = map(to_numpy, ctx.saved_tensors)
+        grads = _core.orientation_rollout_adjoint(
+            core_config(ctx.config), ctx.formulation, *inputs, to_numpy(grad_q), to_numpy(grad_z)
+        )
+        d_force, d_q0, d_z0, d_goal, d_scale = (to_tensor(g, grad_q) for g in grads)
+        has_z0, has_scale = ctx.has
+        return (
+            d_force,
+            d_q0,
+            d_goal,
+            d_z0 if has_z0 else None,
+            d_scale if has_scale else None,
+            None,
+            None,
+            None,
+        )
+
+
+class OrientationForcing(torch.autograd.Function):
+    """``orientation.forcing`` of weights ``(B, 3, N)`` for q0 and goal ``(B, 4)``."""
+
+    @staticmethod
+    def forward(
+        ctx: Any, weights: torch.Tensor, q0: torch.Tensor, goal: torch.Tensor, config: DMPConfig
+    ) -> torch.Tensor:
+        ctx.config = config
+        ctx.save_for_backward(weights, q0, goal)
+        arrays = map(to_numpy, (weights, q0, goal))
+        return to_tensor(_core.orientation_forcing(core_config(config), *arrays), weights)
+
+    @staticmethod
+    @once_differentiable
+    def backward(ctx: Any, grad_force: torch.Tensor) -> Any:
+        arrays = map(to_numpy, (*ctx.saved_tensors, grad_force))
+        grads = _core.orientation_forcing_vjp(core_config(ctx.config), *arrays)
+        d_weights, d_q0, d_goal = (to_tensor(g, grad_force) for g in grads)
+        return d_weights, d_q0, d_goal, None

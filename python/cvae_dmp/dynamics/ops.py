@@ -13,13 +13,20 @@ from __future__ import annotations
 from functools import lru_cache
 
 import numpy as np
-import torch
 
 from cvae_dmp import _core
-from cvae_dmp.dynamics._arrays import Array, Spec, prepare, to_numpy
+from cvae_dmp.dynamics._arrays import (
+    Array,
+    Spec,
+    check_step_count,
+    like,
+    prepare,
+    step_indices,
+    to_numpy,
+)
 from cvae_dmp.dynamics._autograd import BoxPenetration, Forcing, Rollout, ViaPointDistance
 from cvae_dmp.dynamics.config import DMPConfig, core_config
-from cvae_dmp.errors import ArgumentTypeError, OutOfRangeError, ShapeError
+from cvae_dmp.errors import ArgumentTypeError, ShapeError
 
 __all__ = [
     "box_penetration",
@@ -31,10 +38,6 @@ __all__ = [
     "step",
     "via_point_distance",
 ]
-
-
-#: The largest step index and step count (int64, the dtype of the returned indices).
-_MAX_INDEX = 2**63 - 1
 
 
 def _check_config(config: object) -> DMPConfig:
@@ -134,7 +137,7 @@ def inverse_dynamics(
     force = _core.inverse_dynamics(
         core_config(config), *map(to_numpy, (a["y"], a["goal"], a["z0"]))
     )
-    return call.finish(_like(force, a["y"]))
+    return call.finish(like(force, a["y"]))
 
 
 def fit_weights(y: Array, config: DMPConfig, regularization: float = 1e-8) -> Array:
@@ -173,7 +176,7 @@ def fit_weights(y: Array, config: DMPConfig, regularization: float = 1e-8) -> Ar
     weights = _core.fit_weights(
         core_config(config), to_numpy(call.arrays["y"]), float(regularization)
     )
-    return call.finish(_like(weights, call.arrays["y"]))
+    return call.finish(like(weights, call.arrays["y"]))
 
 
 def frame_matrices(y0: Array, goal: Array, config: DMPConfig, inverse: bool = False) -> Array:
@@ -202,7 +205,7 @@ def frame_matrices(y0: Array, goal: Array, config: DMPConfig, inverse: bool = Fa
     out = _core.frame_matrices(
         core_config(config), to_numpy(a["y0"]), to_numpy(a["goal"]), bool(inverse)
     )
-    return call.finish(_like(out, a["y0"]))
+    return call.finish(like(out, a["y0"]))
 
 
 def forcing(weights: Array, config: DMPConfig, y0: Array, goal: Array) -> Array:
@@ -304,10 +307,7 @@ def step(
         For ``n_steps`` or ``k`` outside the bounds above, or a negative ``k``.
     """
     config = _check_config(config)
-    if isinstance(n_steps, bool) or not isinstance(n_steps, (int, np.integer)):
-        raise ArgumentTypeError(f"n_steps: expected an integer >= 0, got {n_steps!r}")
-    if not 0 <= n_steps <= _MAX_INDEX:
-        raise OutOfRangeError(f"n_steps: expected an integer in [0, 2**63 - 1], got {n_steps}")
+    check_step_count(n_steps)
     call = prepare(
         _trajectory(config, "force"),
         force,
@@ -316,38 +316,20 @@ def step(
             for name, value in (("y", y), ("z", z), ("goal", goal), ("scale", scale))
         },
     )
-    for name in ("y", "z", "goal"):
-        if call.arrays[name] is None:
-            raise ArgumentTypeError(f"{name}: expected an array, got None")
-    indices = np.asarray(k.detach().cpu() if isinstance(k, torch.Tensor) else k)
-    if indices.dtype.kind not in "iu":
-        raise ArgumentTypeError(f"k: expected integers, got dtype {indices.dtype}")
-    indices = np.broadcast_to(indices, (call.batch,)) if indices.ndim == 0 else indices
-    if indices.shape != (call.batch,):
-        raise ShapeError(f"k: expected shape ({call.batch},), got {indices.shape}")
-    if (indices < 0).any() or (indices > _MAX_INDEX).any():
-        raise OutOfRangeError("k: step indices must be in [0, 2**63 - 1]")
     a = call.arrays
     y_new, z_new, k_new = _core.step(
         core_config(config),
         *map(to_numpy, (a["y"], a["z"])),
-        np.ascontiguousarray(indices, dtype=np.uint64),
+        step_indices(k, call, ("y", "z", "goal")),
         *map(to_numpy, (a["force"], a["goal"], a["scale"])),
         int(n_steps),
     )
     k_new = k_new.astype(np.int64)
     return (
-        call.finish(_like(y_new, a["force"])),
-        call.finish(_like(z_new, a["force"])),
-        call.finish(_like(k_new, a["force"])),
+        call.finish(like(y_new, a["force"])),
+        call.finish(like(z_new, a["force"])),
+        call.finish(like(k_new, a["force"])),
     )
-
-
-def _like(value: np.ndarray, reference: Array) -> Array:
-    """``value`` as the same kind as ``reference`` (a tensor on its device, or an array)."""
-    if isinstance(reference, torch.Tensor):
-        return torch.from_numpy(value).to(reference.device)
-    return value
 
 
 def box_penetration(y: Array, centres: Array, half_extents: Array) -> Array:

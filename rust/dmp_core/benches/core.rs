@@ -1,4 +1,5 @@
-//! Criterion benchmarks of the core at B in {1, 100, 10000}, L = 100, d = 2, N = 50.
+//! Criterion benchmarks of the core at B in {1, 100, 10000}, L = 100, d = 2, N = 50; the
+//! orientation system at the same B and L (quaternions, d = 3 in the tangent space).
 //!
 //! `cargo bench -p dmp_core` (add `-- rollout` to pick a group).
 
@@ -6,6 +7,7 @@ use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Through
 use dmp_core::basis::ForcingBasis;
 use dmp_core::forcing::fit_weights;
 use dmp_core::obstacle::{box_penetration, BoxInput};
+use dmp_core::orientation::{self, Formulation, OrientationInput};
 use dmp_core::rollout::{
     inverse_dynamics, rollout, rollout_adjoint, OutputGradients, RolloutInput,
 };
@@ -109,9 +111,65 @@ fn bench_core(c: &mut Criterion) {
     group.finish();
 }
 
+/// Unit quaternions `(n, 4)`, all different.
+fn quaternions(n: usize, seed: f64) -> Vec<f64> {
+    (0..n)
+        .flat_map(|i| {
+            let t = i as f64 * 0.37 + seed;
+            let q = [t.cos(), (1.3 * t).sin(), (0.7 * t).cos(), 0.5 * t.sin()];
+            let norm = q.iter().map(|v| v * v).sum::<f64>().sqrt();
+            q.map(|v| v / norm)
+        })
+        .collect()
+}
+
+fn bench_orientation(c: &mut Criterion) {
+    let config = DmpConfig {
+        n_dims: 3,
+        ..DmpConfig::default()
+    };
+    let len = config.n_steps;
+    let mut group = c.benchmark_group("orientation");
+    for batch in BATCHES {
+        let (q0, goal) = (quaternions(batch, 0.0), quaternions(batch, 1.0));
+        let force: Vec<f64> = (0..3 * len * batch)
+            .map(|i| 20.0 * (i as f64 * 0.1).sin())
+            .collect();
+        let input = OrientationInput {
+            force: &force,
+            q0: &q0,
+            goal: &goal,
+            z0: None,
+            scale: None,
+        };
+        let ones = vec![1.0; 4 * len * batch];
+        group.throughput(Throughput::Elements((batch * len) as u64));
+        for (name, formulation) in [("log", Formulation::LogSpace), ("ude", Formulation::Ude)] {
+            group.bench_with_input(
+                BenchmarkId::new(format!("rollout_{name}"), batch),
+                &batch,
+                |b, _| {
+                    b.iter(|| orientation::rollout(&config, formulation, &input, false).unwrap())
+                },
+            );
+            group.bench_with_input(
+                BenchmarkId::new(format!("rollout_adjoint_{name}"), batch),
+                &batch,
+                |b, _| {
+                    b.iter(|| {
+                        orientation::rollout_adjoint(&config, formulation, &input, &ones, None)
+                            .unwrap()
+                    })
+                },
+            );
+        }
+    }
+    group.finish();
+}
+
 criterion_group! {
     name = benches;
     config = Criterion::default().sample_size(20).measurement_time(std::time::Duration::from_secs(2));
-    targets = bench_core
+    targets = bench_core, bench_orientation
 }
 criterion_main!(benches);

@@ -217,28 +217,17 @@ pub fn forcing_vjp<T: Real>(
 
 /// Ridge least-squares weights `(B, d, N)` of the demonstrations `y` `(B, L, d)`.
 ///
-/// The force comes from [`inverse_dynamics`] (goal = last sample, zero start velocity), is
-/// mapped into the canonical frame by `S(y0, g)^{-1}`, and is fitted onto the design
-/// `Phi * x` with `regularization` added to the diagonal of the normal matrix; one Cholesky
-/// factorisation serves the whole batch.
+/// The force comes from [`inverse_dynamics`] (goal = last sample, zero start velocity) and
+/// is fitted by [`fit_force`] in the frame of each demonstration's first and last sample.
 pub fn fit_weights<T: Real>(
     basis: &ForcingBasis<T>,
     y: &[T],
     regularization: f64,
 ) -> Result<Vec<T>> {
     let config = basis.config();
-    if !(regularization.is_finite() && regularization >= 0.0) {
-        return Err(DmpError::Config {
-            field: "regularization",
-            message: format!(
-                "must be a finite number >= 0, got {}",
-                shown(regularization)
-            ),
-        });
-    }
+    check_regularization(regularization)?;
     let force = inverse_dynamics(config, y, None, None)?;
-    let (d, l, n) = (config.n_dims, config.n_steps, config.n_basis);
-    let batch = force.len() / (l * d);
+    let (d, l) = (config.n_dims, config.n_steps);
     let y0: Vec<T> = y.chunks(l * d).flat_map(|t| t[..d].to_vec()).collect();
     let goal: Vec<T> = y
         .chunks(l * d)
@@ -248,13 +237,48 @@ pub fn fit_weights<T: Real>(
         y0: &y0,
         goal: &goal,
     };
+    fit_force(basis, &force, &endpoints, regularization, "y")
+}
+
+fn check_regularization(regularization: f64) -> Result<()> {
+    if regularization.is_finite() && regularization >= 0.0 {
+        Ok(())
+    } else {
+        Err(DmpError::Config {
+            field: "regularization",
+            message: format!(
+                "must be a finite number >= 0, got {}",
+                shown(regularization)
+            ),
+        })
+    }
+}
+
+/// Ridge least-squares weights `(B, d, N)` of forces `(B, L, d)` for their starts and goals.
+///
+/// Each force is mapped into the canonical frame by `S(y0, g)^{-1}` and fitted onto the
+/// design `Phi * x` with `regularization` added to the diagonal of the normal matrix; one
+/// Cholesky factorisation serves the whole batch. A singular frame's error names `source`,
+/// the array the force came from.
+pub fn fit_force<T: Real>(
+    basis: &ForcingBasis<T>,
+    force: &[T],
+    endpoints: &Endpoints<T>,
+    regularization: f64,
+    source: &str,
+) -> Result<Vec<T>> {
+    let config = basis.config();
+    check_regularization(regularization)?;
+    let (d, l, n) = (config.n_dims, config.n_steps, config.n_basis);
+    let batch = batch_size("force", force, l * d, "(B, L, d)")?;
+    endpoints.validate(batch * d)?;
     let frame = Frame::of(config);
     let mut v = vec![T::zero(); d];
     for b in 0..batch {
         endpoints.displacement(b, &mut v);
         frame::check_displacement(&v)?;
         frame.check_invertible(&v, b).map_err(|err| match err {
-            DmpError::Singular(message) => DmpError::Singular(format!("y: {message}")),
+            DmpError::Singular(message) => DmpError::Singular(format!("{source}: {message}")),
             other => other,
         })?;
     }
@@ -281,7 +305,7 @@ pub fn fit_weights<T: Real>(
             let count = w.len() / (d * n);
             let first = chunk * CHUNK;
             let mut f = force[first * l * d..(first + count) * l * d].to_vec();
-            map_samples(config, &endpoints, first, u, &mut f, true, |v, f, out| {
+            map_samples(config, endpoints, first, u, &mut f, true, |v, f, out| {
                 frame.solve(v, f, out)
             });
             let u = DMatrixView::from_slice(u, l, count * d);

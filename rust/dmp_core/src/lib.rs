@@ -10,6 +10,8 @@
 //! - [`forcing`]: forcing from weights, its gradient, and ridge weight fitting.
 //! - [`via`]: distance from points to a trajectory's polyline, and its gradient.
 //! - [`obstacle`]: how deep trajectories run into boxes, and its gradient.
+//! - [`orientation`]: unit-quaternion DMPs (the log-space system, or Ude et al.'s): rollout,
+//!   inverse, weight fit, closed-loop steps and the adjoint.
 //!
 //! The Python bindings live in the `python` module behind the cargo feature of that name.
 
@@ -19,6 +21,7 @@ pub mod error;
 pub mod forcing;
 pub mod frame;
 pub mod obstacle;
+pub mod orientation;
 mod parallel;
 pub mod phase;
 pub mod rollout;

@@ -183,15 +183,19 @@ fn has_dtype<T: Float>(array: &Bound<'_, PyAny>) -> bool {
 /// Runs `$f::<f64>` or `$f::<f32>` after the dtype of `$probe`.
 macro_rules! by_dtype {
     ($probe:expr, $f:ident ( $($arg:expr),* $(,)? )) => {
-        if has_dtype::<f64>($probe) {
+        if $crate::python::has_dtype::<f64>($probe) {
             $f::<f64>($($arg),*)
-        } else if has_dtype::<f32>($probe) {
+        } else if $crate::python::has_dtype::<f32>($probe) {
             $f::<f32>($($arg),*)
         } else {
-            Err(PyTypeError::new_err("expected a float32 or float64 numpy array"))
+            Err(pyo3::exceptions::PyTypeError::new_err(
+                "expected a float32 or float64 numpy array",
+            ))
         }
     };
 }
+
+mod orientation;
 
 /// A read-only view of `array`; a `TypeError` names it when its dtype is not `T`.
 fn read<'py, T: Float>(
@@ -755,5 +759,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(via_point_distance_vjp, m)?)?;
     m.add_function(wrap_pyfunction!(box_penetration, m)?)?;
     m.add_function(wrap_pyfunction!(box_penetration_vjp, m)?)?;
+    orientation::register(m)?;
     Ok(())
 }

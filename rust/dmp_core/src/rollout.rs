@@ -327,7 +327,7 @@ pub const MAX_STEP_INDEX: u64 = i64::MAX as u64;
 
 /// Checks `n_steps` against [`MAX_STEP_UPDATES`] and every `k + n_steps` against
 /// [`MAX_STEP_INDEX`].
-fn check_step_counts(k: &[u64], n_steps: u64, lanes: usize) -> Result<()> {
+pub(crate) fn check_step_counts(k: &[u64], n_steps: u64, lanes: usize) -> Result<()> {
     let limit = MAX_STEP_UPDATES / (lanes.max(1) as u64);
     if n_steps > limit {
         return Err(DmpError::OutOfRange {
