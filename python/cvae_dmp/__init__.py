@@ -11,6 +11,7 @@ import importlib
 from typing import TYPE_CHECKING
 
 if TYPE_CHECKING:
+    from cvae_dmp import orientation
     from cvae_dmp.data import Dataset
     from cvae_dmp.dynamics import (
         DMPConfig,
@@ -36,7 +37,6 @@ if TYPE_CHECKING:
         SingularError,
         UnknownTaskError,
     )
-    from cvae_dmp import orientation
     from cvae_dmp.model import CVAEDMP, Box
 
 __version__ = "0.1.0"
