@@ -206,6 +206,19 @@ def test_rollout_passes_gradcheck(formulation: str) -> None:
     assert torch.autograd.gradcheck(rolled, (force, q0, goal, z0, scale))
 
 
+def test_the_maps_pass_gradcheck() -> None:
+    rng = np.random.default_rng(7)
+    q = torch.tensor(_random_quaternions(rng, 2, 5), requires_grad=True)
+    y = torch.tensor(rng.normal(size=(2, 5, 3)), requires_grad=True)
+    goal = torch.tensor(_random_quaternions(rng, 2), requires_grad=True)
+    assert torch.autograd.gradcheck(orientation.log_map, (q, goal))
+    assert torch.autograd.gradcheck(orientation.exp_map, (y, goal))
+    np.testing.assert_array_equal(
+        orientation.log_map(q, goal).detach().numpy(),
+        orientation.log_map(q.detach().numpy(), goal.detach().numpy()),
+    )
+
+
 def test_forcing_passes_gradcheck() -> None:
     config = DMPConfig(n_dims=3, n_steps=20, n_basis=6, scaling="paper")
     rng = np.random.default_rng(6)

@@ -149,6 +149,16 @@ def orientation_log_map(q: _Array[_F], goal: _Array[_F]) -> _Array[_F]:
 def orientation_exp_map(y: _Array[_F], goal: _Array[_F]) -> _Array[_F]:
     """Unit quaternions exp(y / 2) ⊗ g (B, M, 4) of y (B, M, 3) from goals (B, 4)."""
 
+def orientation_log_map_vjp(
+    q: _Array[_F], goal: _Array[_F], grad: _Array[_F]
+) -> tuple[_Array[_F], _Array[_F]]:
+    """Gradients (d q (B, M, 4), d goal (B, 4)) through orientation_log_map."""
+
+def orientation_exp_map_vjp(
+    y: _Array[_F], goal: _Array[_F], grad: _Array[_F]
+) -> tuple[_Array[_F], _Array[_F]]:
+    """Gradients (d y (B, M, 3), d goal (B, 4)) through orientation_exp_map."""
+
 @overload
 def orientation_rollout(
     config: Config,

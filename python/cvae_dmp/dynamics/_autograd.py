@@ -189,3 +189,23 @@ class OrientationForcing(torch.autograd.Function):
         grads = _core.orientation_forcing_vjp(core_config(ctx.config), *arrays)
         d_weights, d_q0, d_goal = (to_tensor(g, grad_force) for g in grads)
         return d_weights, d_q0, d_goal, None
+
+
+class OrientationMap(torch.autograd.Function):
+    """``orientation.log_map`` (q ``(B, M, 4)``) or ``exp_map`` (y ``(B, M, 3)``) from
+    goals ``(B, 4)``."""
+
+    @staticmethod
+    def forward(ctx: Any, points: torch.Tensor, goal: torch.Tensor, to_tangent: bool) -> Any:
+        ctx.to_tangent = to_tangent
+        ctx.save_for_backward(points, goal)
+        forward = _core.orientation_log_map if to_tangent else _core.orientation_exp_map
+        return to_tensor(forward(to_numpy(points), to_numpy(goal)), points)
+
+    @staticmethod
+    @once_differentiable
+    def backward(ctx: Any, grad: torch.Tensor) -> Any:
+        vjp = _core.orientation_log_map_vjp if ctx.to_tangent else _core.orientation_exp_map_vjp
+        arrays = map(to_numpy, (*ctx.saved_tensors, grad))
+        d_points, d_goal = (to_tensor(g, grad) for g in vjp(*arrays))
+        return d_points, d_goal, None

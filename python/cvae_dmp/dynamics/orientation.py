@@ -15,9 +15,10 @@ Quaternions must be within ``1e-3`` of unit norm (a ``DataError`` names the one 
 and are normalised before use.
 
 Shapes use ``B`` trajectories and ``L = config.n_steps`` samples. Each function also takes
-a single trajectory (no batch axis). Torch inputs give torch outputs; :func:`rollout` and
-:func:`forcing` are differentiable (in float64 and float32), their backward passes the
-exact adjoints computed in Rust, with respect to the quaternions as given.
+a single trajectory (no batch axis). Torch inputs give torch outputs; :func:`rollout`,
+:func:`forcing`, :func:`log_map` and :func:`exp_map` are differentiable (in float64 and
+float32), their backward passes the exact adjoints computed in Rust, with respect to the
+quaternions as given.
 """
 
 from __future__ import annotations
@@ -37,7 +38,7 @@ from cvae_dmp.dynamics._arrays import (
     step_indices,
     to_numpy,
 )
-from cvae_dmp.dynamics._autograd import OrientationForcing, OrientationRollout
+from cvae_dmp.dynamics._autograd import OrientationForcing, OrientationMap, OrientationRollout
 from cvae_dmp.dynamics.config import DMPConfig, core_config
 from cvae_dmp.errors import ArgumentTypeError, ConfigError
 
@@ -84,12 +85,22 @@ def log_map(q: Array, goal: Array) -> Array:
     Returns
     -------
     y : array, shape (B, M, 3) or (M, 3)
-        Radians, ``|y| <= pi``: the same for ``q`` and ``-q``. Not differentiable.
+        Radians, ``|y| <= pi``: the same for ``q`` and ``-q``. Differentiable (torch) in
+        ``q`` and ``goal``; the angle between two orientations is ``|y|``.
     """
-    call = prepare(_spec("q", None, 4), q, {_QUATERNION: goal})
+    return _mapped(_spec("q", None, 4), q, goal, to_tangent=True)
+
+
+def _mapped(spec: Spec, points: Array, goal: Array, to_tangent: bool) -> Array:
+    call = prepare(spec, points, {_QUATERNION: goal})
     a = call.arrays
-    y = _core.orientation_log_map(to_numpy(a["q"]), to_numpy(a["goal"]))
-    return call.finish(like(y, a["q"]))
+    if a["goal"] is None:
+        raise ArgumentTypeError("goal: expected an array, got None")
+    args = (a[spec.name], a["goal"])
+    if call.use_torch:
+        return call.finish(OrientationMap.apply(*args, to_tangent))
+    forward = _core.orientation_log_map if to_tangent else _core.orientation_exp_map
+    return call.finish(forward(*map(to_numpy, args)))
 
 
 def exp_map(y: Array, goal: Array) -> Array:
@@ -104,13 +115,10 @@ def exp_map(y: Array, goal: Array) -> Array:
     Returns
     -------
     q : array, shape (B, M, 4) or (M, 4)
-        Unit quaternions; ``log_map(exp_map(y, g), g) == y`` where ``|y| < pi``. Not
-        differentiable.
+        Unit quaternions; ``log_map(exp_map(y, g), g) == y`` where ``|y| < pi``.
+        Differentiable (torch) in ``y`` and ``goal``.
     """
-    call = prepare(_spec("y", None, 3), y, {_QUATERNION: goal})
-    a = call.arrays
-    q = _core.orientation_exp_map(to_numpy(a["y"]), to_numpy(a["goal"]))
-    return call.finish(like(q, a["y"]))
+    return _mapped(_spec("y", None, 3), y, goal, to_tangent=False)
 
 
 def rollout(

@@ -132,6 +132,79 @@ pub fn exp_map<T: Real>(y: &[T], goal: &[T]) -> Result<Vec<T>> {
     Ok(orientations_of(y, &goal, per_trajectory.max(1)))
 }
 
+/// Gradients through [`log_map`] or [`exp_map`]: with respect to their first argument
+/// (`(B, M, 4)` quaternions or `(B, M, 3)` rotation vectors) and the goals `(B, 4)`.
+#[derive(Debug, Clone, PartialEq)]
+pub struct MapGradients<T> {
+    pub points: Vec<T>,
+    pub goal: Vec<T>,
+}
+
+/// The gradients through [`log_map`] for `grad_y` `(B, M, 3)`, with respect to `q` and
+/// the goals as given.
+pub fn log_map_vjp<T: Real>(q: &[T], goal: &[T], grad_y: &[T]) -> Result<MapGradients<T>> {
+    let batch = batch_size("goal", goal, 4, "(B, 4)")?;
+    let per = if batch == 0 {
+        0
+    } else {
+        batch_size("q", q, 4 * batch, "(B, M, 4)")?
+    };
+    let unit_goal = unit_quaternions("goal", goal, batch, 1)?;
+    let unit_q = unit_quaternions("q", q, batch * per, per.max(1))?;
+    check_array("grad_y", grad_y, 3 * batch * per, "(B, M, 3)")?;
+    let (mut grad_q, mut grad_goal) = (vec![T::zero(); q.len()], vec![T::zero(); goal.len()]);
+    for_each_trajectory(&mut grad_q, 4 * per, &mut grad_goal, 4, |b, gq, gg| {
+        let g = quaternion_at(&unit_goal, b);
+        let mut to_goal = Vector4::zeros();
+        for k in 0..per {
+            let index = b * per + k;
+            let qi = quaternion_at(&unit_q, index);
+            let (to_q, to_g) = rotation_vector_vjp(&qi, &g, &vector_at(grad_y, index));
+            let raw = through_normalisation(&quaternion_at(q, index), &qi, &to_q);
+            gq[4 * k..4 * k + 4].copy_from_slice(raw.as_slice());
+            to_goal += to_g;
+        }
+        let raw = through_normalisation(&quaternion_at(goal, b), &g, &to_goal);
+        gg.copy_from_slice(raw.as_slice());
+    });
+    Ok(MapGradients {
+        points: check_result("grad q", grad_q)?,
+        goal: check_result("grad goal", grad_goal)?,
+    })
+}
+
+/// The gradients through [`exp_map`] for `grad_q` `(B, M, 4)`, with respect to `y` and the
+/// goals as given.
+pub fn exp_map_vjp<T: Real>(y: &[T], goal: &[T], grad_q: &[T]) -> Result<MapGradients<T>> {
+    let batch = batch_size("goal", goal, 4, "(B, 4)")?;
+    let per = if batch == 0 {
+        0
+    } else {
+        batch_size("y", y, 3 * batch, "(B, M, 3)")?
+    };
+    check_finite("y", y)?;
+    let unit_goal = unit_quaternions("goal", goal, batch, 1)?;
+    check_array("grad_q", grad_q, 4 * batch * per, "(B, M, 4)")?;
+    let (mut grad_y, mut grad_goal) = (vec![T::zero(); y.len()], vec![T::zero(); goal.len()]);
+    for_each_trajectory(&mut grad_y, 3 * per, &mut grad_goal, 4, |b, gy, gg| {
+        let g = quaternion_at(&unit_goal, b);
+        let (to_e, mut to_goal) = (right(&g).transpose(), Vector4::zeros());
+        for k in 0..per {
+            let index = b * per + k;
+            let (yi, gq) = (vector_at(y, index), quaternion_at(grad_q, index));
+            let back = quaternion_jacobian(&yi).transpose() * (to_e * gq);
+            gy[3 * k..3 * k + 3].copy_from_slice(back.as_slice());
+            to_goal += left(&quaternion_of(&yi)).transpose() * gq;
+        }
+        let raw = through_normalisation(&quaternion_at(goal, b), &g, &to_goal);
+        gg.copy_from_slice(raw.as_slice());
+    });
+    Ok(MapGradients {
+        points: check_result("grad y", grad_y)?,
+        goal: check_result("grad goal", grad_goal)?,
+    })
+}
+
 /// Inputs of a batched orientation rollout.
 #[derive(Clone, Copy)]
 pub struct OrientationInput<'a, T> {
@@ -479,14 +552,24 @@ fn start_gradients<T: Real>(
         quaternion_at(&prepared.q0, b),
         quaternion_at(&prepared.goal, b),
     );
-    let p = left(&unit_q0) * conjugate(&g);
-    let back = rotation_vector_jacobian(&p).transpose() * vector_at(grad_y0, b);
-    let to_q0 = right(&conjugate(&g)).transpose() * back;
-    let to_goal = conjugate(&(left(&unit_q0).transpose() * back)) + grad_goal;
+    let (to_q0, to_goal) = rotation_vector_vjp(&unit_q0, &g, &vector_at(grad_y0, b));
     (
         through_normalisation(&quaternion_at(q0, b), &unit_q0, &to_q0),
-        through_normalisation(&quaternion_at(goal, b), &g, &to_goal),
+        through_normalisation(&quaternion_at(goal, b), &g, &(to_goal + grad_goal)),
     )
+}
+
+/// The gradients with respect to unit `q` and `g` of a loss whose gradient with respect to
+/// `y = 2 log(q ⊗ conj(g))` is `grad_y`.
+fn rotation_vector_vjp<T: Real>(
+    q: &Vector4<T>,
+    g: &Vector4<T>,
+    grad_y: &Vector3<T>,
+) -> (Vector4<T>, Vector4<T>) {
+    let p = left(q) * conjugate(g);
+    let back = rotation_vector_jacobian(&p).transpose() * grad_y;
+    let to_q = right(&conjugate(g)).transpose() * back;
+    (to_q, conjugate(&(left(q).transpose() * back)))
 }
 
 /// Gradients of a loss through [`rollout`]: force `(B, L, 3)`, q0 and goal `(B, 4)`, z0 and
@@ -540,23 +623,13 @@ fn log_space_adjoint<T: Real>(
     grad_q: &[T],
     grad_z: Option<&[T]>,
 ) -> Result<OrientationGradients<T>> {
-    let (batch, len) = (prepared.batch, config.n_steps);
+    let batch = prepared.batch;
     let y = rollout::rollout(config, &input.tangent(prepared), false)?.y;
-    // grad_y (B, L, 3) and the goal's gradient through the output map (B, 4)
-    let mut grad_y = vec![T::zero(); 3 * len * batch];
-    let mut grad_goal = vec![T::zero(); 4 * batch];
-    for_each_trajectory(&mut grad_y, 3 * len, &mut grad_goal, 4, |b, gy, gg| {
-        let g = quaternion_at(&prepared.goal, b);
-        let (to_e, mut sum) = (right(&g).transpose(), Vector4::zeros());
-        for k in 0..len {
-            let index = b * len + k;
-            let (yk, gq) = (vector_at(&y, index), quaternion_at(grad_q, index));
-            let back = quaternion_jacobian(&yk).transpose() * (to_e * gq);
-            gy[3 * k..3 * k + 3].copy_from_slice(back.as_slice());
-            sum += left(&quaternion_of(&yk)).transpose() * gq;
-        }
-        gg.copy_from_slice(sum.as_slice());
-    });
+    // grad_y (B, L, 3) and the (normalised) goal's gradient through the output map (B, 4)
+    let MapGradients {
+        points: grad_y,
+        goal: mut grad_goal,
+    } = exp_map_vjp(&y, &prepared.goal, grad_q)?;
     let tangent = rollout::rollout_adjoint(
         config,
         input.force,

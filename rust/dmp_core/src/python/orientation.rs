@@ -24,18 +24,37 @@ fn map_typed<'py, T: Float>(
     py: Python<'py>,
     points: &Bound<'py, PyAny>,
     goal: &Bound<'py, PyAny>,
+    grad: Option<&Bound<'py, PyAny>>,
     to_tangent: bool,
 ) -> PyResult<Bound<'py, PyAny>> {
     let name = if to_tangent { "q" } else { "y" };
     let points = read::<T>(points, name)?;
     let goal = read::<T>(goal, "goal")?;
+    let grad = read_optional::<T>(grad, "grad")?;
     let (p, g) = (values(&points, name)?, values(&goal, "goal")?);
-    let out = if to_tangent {
-        py.detach(|| orientation::log_map(p, g))?
-    } else {
-        py.detach(|| orientation::exp_map(p, g))?
-    };
-    array(py, out, &with_last(&points, if to_tangent { 3 } else { 4 }))
+    let shape = with_last(&points, if to_tangent { 3 } else { 4 });
+    match optional_values(&grad, "grad")? {
+        None => {
+            let out = if to_tangent {
+                py.detach(|| orientation::log_map(p, g))?
+            } else {
+                py.detach(|| orientation::exp_map(p, g))?
+            };
+            array(py, out, &shape)
+        }
+        Some(grad) => {
+            let out = if to_tangent {
+                py.detach(|| orientation::log_map_vjp(p, g, grad))?
+            } else {
+                py.detach(|| orientation::exp_map_vjp(p, g, grad))?
+            };
+            let items = vec![
+                array(py, out.points, points.shape())?,
+                array(py, out.goal, goal.shape())?,
+            ];
+            tuple(py, items)
+        }
+    }
 }
 
 /// Rotation vectors `2 log(q ⊗ conj(g))` `(B, M, 3)` of quaternions `(B, M, 4)` from goals `(B, 4)`.
@@ -45,7 +64,18 @@ fn orientation_log_map<'py>(
     q: &Bound<'py, PyAny>,
     goal: &Bound<'py, PyAny>,
 ) -> PyResult<Bound<'py, PyAny>> {
-    by_dtype!(q, map_typed(py, q, goal, true))
+    by_dtype!(q, map_typed(py, q, goal, None, true))
+}
+
+/// Gradients through `orientation_log_map` for `grad` `(B, M, 3)`: `(d q, d goal)`.
+#[pyfunction]
+fn orientation_log_map_vjp<'py>(
+    py: Python<'py>,
+    q: &Bound<'py, PyAny>,
+    goal: &Bound<'py, PyAny>,
+    grad: &Bound<'py, PyAny>,
+) -> PyResult<Bound<'py, PyAny>> {
+    by_dtype!(q, map_typed(py, q, goal, Some(grad), true))
 }
 
 /// Unit quaternions `exp(y / 2) ⊗ g` `(B, M, 4)` of rotation vectors `(B, M, 3)` from goals `(B, 4)`.
@@ -55,7 +85,18 @@ fn orientation_exp_map<'py>(
     y: &Bound<'py, PyAny>,
     goal: &Bound<'py, PyAny>,
 ) -> PyResult<Bound<'py, PyAny>> {
-    by_dtype!(y, map_typed(py, y, goal, false))
+    by_dtype!(y, map_typed(py, y, goal, None, false))
+}
+
+/// Gradients through `orientation_exp_map` for `grad` `(B, M, 4)`: `(d y, d goal)`.
+#[pyfunction]
+fn orientation_exp_map_vjp<'py>(
+    py: Python<'py>,
+    y: &Bound<'py, PyAny>,
+    goal: &Bound<'py, PyAny>,
+    grad: &Bound<'py, PyAny>,
+) -> PyResult<Bound<'py, PyAny>> {
+    by_dtype!(y, map_typed(py, y, goal, Some(grad), false))
 }
 
 /// The arrays of an orientation rollout: force, q0, goal, and the optional z0 and scale.
@@ -386,6 +427,8 @@ fn orientation_fit_weights<'py>(
 pub(super) fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(orientation_log_map, m)?)?;
     m.add_function(wrap_pyfunction!(orientation_exp_map, m)?)?;
+    m.add_function(wrap_pyfunction!(orientation_log_map_vjp, m)?)?;
+    m.add_function(wrap_pyfunction!(orientation_exp_map_vjp, m)?)?;
     m.add_function(wrap_pyfunction!(orientation_rollout, m)?)?;
     m.add_function(wrap_pyfunction!(orientation_rollout_adjoint, m)?)?;
     m.add_function(wrap_pyfunction!(orientation_inverse_dynamics, m)?)?;
