@@ -104,15 +104,26 @@ fn orientations_of<T: Real>(y: &[T], goal: &[T], per_trajectory: usize) -> Vec<T
     q
 }
 
+/// The batch size `B` of goals `(B, 4)` and the points `M` per goal of `values`
+/// `(B, M, width)`.
+fn points_per_goal<T>(
+    name: &'static str,
+    values: &[T],
+    width: usize,
+    goal: &[T],
+) -> Result<(usize, usize)> {
+    let batch = batch_size("goal", goal, 4, "(B, 4)")?;
+    if batch == 0 {
+        return Ok((0, 0));
+    }
+    let shape = if width == 4 { "(B, M, 4)" } else { "(B, M, 3)" };
+    Ok((batch, batch_size(name, values, width * batch, shape)?))
+}
+
 /// The rotation vectors `2 log(q ⊗ conj(g))` `(B, M, 3)` of quaternions `q` `(B, M, 4)` from
 /// goals `g` `(B, 4)`: where each orientation is, seen from its goal, in radians.
 pub fn log_map<T: Real>(q: &[T], goal: &[T]) -> Result<Vec<T>> {
-    let batch = batch_size("goal", goal, 4, "(B, 4)")?;
-    let per_trajectory = if batch == 0 {
-        0
-    } else {
-        batch_size("q", q, 4 * batch, "(B, M, 4)")?
-    };
+    let (batch, per_trajectory) = points_per_goal("q", q, 4, goal)?;
     let goal = unit_quaternions("goal", goal, batch, 1)?;
     let q = unit_quaternions("q", q, batch * per_trajectory, per_trajectory.max(1))?;
     Ok(tangent_of(&q, &goal, per_trajectory.max(1)))
@@ -121,12 +132,7 @@ pub fn log_map<T: Real>(q: &[T], goal: &[T]) -> Result<Vec<T>> {
 /// The unit quaternions `exp(y / 2) ⊗ g` `(B, M, 4)` of rotation vectors `y` `(B, M, 3)`
 /// from goals `g` `(B, 4)`: the inverse of [`log_map`] where `|y| < pi`.
 pub fn exp_map<T: Real>(y: &[T], goal: &[T]) -> Result<Vec<T>> {
-    let batch = batch_size("goal", goal, 4, "(B, 4)")?;
-    let per_trajectory = if batch == 0 {
-        0
-    } else {
-        batch_size("y", y, 3 * batch, "(B, M, 3)")?
-    };
+    let (batch, per_trajectory) = points_per_goal("y", y, 3, goal)?;
     check_finite("y", y)?;
     let goal = unit_quaternions("goal", goal, batch, 1)?;
     Ok(orientations_of(y, &goal, per_trajectory.max(1)))
@@ -143,12 +149,7 @@ pub struct MapGradients<T> {
 /// The gradients through [`log_map`] for `grad_y` `(B, M, 3)`, with respect to `q` and
 /// the goals as given.
 pub fn log_map_vjp<T: Real>(q: &[T], goal: &[T], grad_y: &[T]) -> Result<MapGradients<T>> {
-    let batch = batch_size("goal", goal, 4, "(B, 4)")?;
-    let per = if batch == 0 {
-        0
-    } else {
-        batch_size("q", q, 4 * batch, "(B, M, 4)")?
-    };
+    let (batch, per) = points_per_goal("q", q, 4, goal)?;
     let unit_goal = unit_quaternions("goal", goal, batch, 1)?;
     let unit_q = unit_quaternions("q", q, batch * per, per.max(1))?;
     check_array("grad_y", grad_y, 3 * batch * per, "(B, M, 3)")?;
@@ -176,12 +177,7 @@ pub fn log_map_vjp<T: Real>(q: &[T], goal: &[T], grad_y: &[T]) -> Result<MapGrad
 /// The gradients through [`exp_map`] for `grad_q` `(B, M, 4)`, with respect to `y` and the
 /// goals as given.
 pub fn exp_map_vjp<T: Real>(y: &[T], goal: &[T], grad_q: &[T]) -> Result<MapGradients<T>> {
-    let batch = batch_size("goal", goal, 4, "(B, 4)")?;
-    let per = if batch == 0 {
-        0
-    } else {
-        batch_size("y", y, 3 * batch, "(B, M, 3)")?
-    };
+    let (batch, per) = points_per_goal("y", y, 3, goal)?;
     check_finite("y", y)?;
     let unit_goal = unit_quaternions("goal", goal, batch, 1)?;
     check_array("grad_q", grad_q, 4 * batch * per, "(B, M, 4)")?;
