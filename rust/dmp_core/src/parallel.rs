@@ -38,3 +38,27 @@ pub(crate) fn for_each_trajectory<T, U, F>(
             .for_each(|(b, (x, y))| kernel(b, x, y));
     }
 }
+
+/// Calls `kernel(b, chunk_b)` for every chunk `b` of `values` (chunks of `chunk_len`), in
+/// parallel where it pays, as [`for_each_trajectory`] does for two buffers.
+pub(crate) fn for_each_chunk<T, F>(values: &mut [T], chunk_len: usize, kernel: F)
+where
+    T: Send,
+    F: Fn(usize, &mut [T]) + Send + Sync,
+{
+    if chunk_len == 0 || values.is_empty() {
+        return;
+    }
+    if values.len() >= PARALLEL_MIN_VALUES {
+        values
+            .par_chunks_mut(chunk_len)
+            .enumerate()
+            .with_min_len(16)
+            .for_each(|(b, chunk)| kernel(b, chunk));
+    } else {
+        values
+            .chunks_mut(chunk_len)
+            .enumerate()
+            .for_each(|(b, chunk)| kernel(b, chunk));
+    }
+}

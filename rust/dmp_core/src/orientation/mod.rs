@@ -29,7 +29,7 @@ use crate::basis::ForcingBasis;
 use crate::config::DmpConfig;
 use crate::error::{check_array, check_finite, check_len, check_result, DmpError, Result};
 use crate::forcing::{self, Endpoints};
-use crate::parallel::for_each_trajectory;
+use crate::parallel::{for_each_chunk, for_each_trajectory};
 use crate::rollout::{
     self, batch_size, check_step_counts, OutputGradients, RolloutInput, StepInput,
 };
@@ -84,11 +84,13 @@ fn check_tangent(config: &DmpConfig) -> Result<()> {
 /// from their goals `g` `(B, 4)` (already checked and normalised).
 fn tangent_of<T: Real>(q: &[T], goal: &[T], per_trajectory: usize) -> Vec<T> {
     let mut y = vec![T::zero(); 3 * q.len() / 4];
-    for (index, out) in y.chunks_mut(3).enumerate() {
-        let g = conjugate(&quaternion_at(goal, index / per_trajectory));
-        let p = left(&quaternion_at(q, index)) * g;
-        out.copy_from_slice(rotation_vector(&p).as_slice());
-    }
+    for_each_chunk(&mut y, 3 * per_trajectory, |b, y| {
+        let to_goal = right(&conjugate(&quaternion_at(goal, b)));
+        for (k, out) in y.chunks_mut(3).enumerate() {
+            let p = to_goal * quaternion_at(q, b * per_trajectory + k);
+            out.copy_from_slice(rotation_vector(&p).as_slice());
+        }
+    });
     y
 }
 
@@ -96,11 +98,13 @@ fn tangent_of<T: Real>(q: &[T], goal: &[T], per_trajectory: usize) -> Vec<T> {
 /// their (normalised) goals `g` `(B, 4)`.
 fn orientations_of<T: Real>(y: &[T], goal: &[T], per_trajectory: usize) -> Vec<T> {
     let mut q = vec![T::zero(); 4 * y.len() / 3];
-    for (index, out) in q.chunks_mut(4).enumerate() {
-        let g = quaternion_at(goal, index / per_trajectory);
-        let e = quaternion_of(&vector_at(y, index));
-        out.copy_from_slice((right(&g) * e).as_slice());
-    }
+    for_each_chunk(&mut q, 4 * per_trajectory, |b, q| {
+        let from_goal = right(&quaternion_at(goal, b));
+        for (k, out) in q.chunks_mut(4).enumerate() {
+            let e = quaternion_of(&vector_at(y, b * per_trajectory + k));
+            out.copy_from_slice((from_goal * e).as_slice());
+        }
+    });
     q
 }
 
