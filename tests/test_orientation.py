@@ -3,6 +3,8 @@ rotations and a plain numpy loop of the recurrence."""
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pytest
 import torch
@@ -179,6 +181,21 @@ def test_fitted_weights_give_the_track_back() -> None:
     )
     back = orientation.rollout(force, q[:, 0], goal, CONFIG)
     assert _same_orientations(back, q).max() < 0.01
+
+
+def test_a_track_across_half_a_turn_from_its_goal_is_warned_of_in_the_log_space() -> None:
+    """A turn of 270 degrees about one axis to the goal: 180 degrees from it two thirds of
+    the way back, where the log-space track jumps."""
+    s = np.linspace(0, 1, CONFIG.n_steps)[:, None]
+    y = np.radians(270) * (1 - s**2 * (3 - 2 * s)) * np.array([[0.0, 0.0, 1.0]])
+    goal = np.array([1.0, 0.0, 0.0, 0.0])
+    track = orientation.exp_map(y, goal)
+    with pytest.warns(UserWarning, match=r"1 track\(s\) cross 180 degrees .* formulation='ude'"):
+        orientation.fit_weights(track, CONFIG)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        orientation.fit_weights(track, CONFIG, formulation="ude")
+        orientation.fit_weights(_track(np.random.default_rng(8), 170.0)[0], CONFIG)
 
 
 def _random_inputs(dtype: torch.dtype, steps: int = 20) -> tuple[DMPConfig, list[torch.Tensor]]:

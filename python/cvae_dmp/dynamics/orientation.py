@@ -23,6 +23,7 @@ quaternions as given.
 
 from __future__ import annotations
 
+import warnings
 from functools import lru_cache
 from typing import Literal
 
@@ -234,7 +235,9 @@ def fit_weights(
     regularization : float
         Added to the diagonal of the ``N x N`` normal matrix.
     formulation : {"log", "ude"}
-        Whose force (:func:`inverse_dynamics`) is fitted.
+        Whose force (:func:`inverse_dynamics`) is fitted. In the log space a track that
+        crosses 180 degrees from its goal jumps in the rotation vector, which the fit
+        smooths: a ``UserWarning`` names the first such track.
 
     Returns
     -------
@@ -248,10 +251,30 @@ def fit_weights(
     ):
         raise ArgumentTypeError(f"regularization: expected a real number, got {regularization!r}")
     call = prepare(_spec("q", config.n_steps, 4), q, {})
+    tracks = to_numpy(call.arrays["q"])
     weights = _core.orientation_fit_weights(
-        core_config(config), formulation, to_numpy(call.arrays["q"]), float(regularization)
+        core_config(config), formulation, tracks, float(regularization)
     )
+    if formulation == "log":
+        _warn_of_half_turns(tracks)
     return call.finish(like(weights, call.arrays["q"]))
+
+
+def _warn_of_half_turns(tracks: np.ndarray) -> None:
+    """Warn where a track ``(B, L, 4)`` crosses 180 degrees from its last sample: its
+    rotation vector jumps there, which weights fitted in the log space smooth away."""
+    y = _core.orientation_log_map(tracks, np.ascontiguousarray(tracks[:, -1]))
+    jumps = np.linalg.norm(np.diff(y, axis=1), axis=-1) > np.pi
+    if jumps.any():
+        crossing = np.flatnonzero(jumps.any(1))
+        first = int(crossing[0])
+        warnings.warn(
+            f"q: {len(crossing)} track(s) cross 180 degrees from their goal (the first, track "
+            f"{first}, between samples {int(np.argmax(jumps[first]))} and "
+            f"{int(np.argmax(jumps[first])) + 1}): their log-space track jumps there and the "
+            f"fitted weights smooth it; formulation='ude' follows such tracks",
+            stacklevel=3,
+        )
 
 
 def forcing(weights: Array, config: DMPConfig, q0: Array, goal: Array) -> Array:
