@@ -4,6 +4,7 @@ rotations and a plain numpy loop of the recurrence."""
 from __future__ import annotations
 
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -280,3 +281,12 @@ def test_bad_input_is_named() -> None:
         orientation.rollout(force, goal, None, CONFIG)
     with pytest.raises(ConfigError, match="formulation must be one of 'log', 'ude'"):
         orientation.rollout(force, goal, goal, CONFIG, formulation="cayley")
+
+
+def test_the_example_of_the_docs_runs() -> None:
+    """docs/orientation.md's first code block, as written."""
+    text = (Path(__file__).parent.parent / "docs" / "orientation.md").read_text()
+    code = text.split("```python\n", 1)[1].split("```", 1)[0]
+    namespace: dict[str, object] = {}
+    exec(compile(code, "docs/orientation.md", "exec"), namespace)
+    assert namespace["new"].shape == (100, 4)

@@ -74,9 +74,13 @@ pub(super) fn rotation_vector_jacobian<T: Real>(p: &Vector4<T>) -> Matrix3x4<T> 
 /// `exp(y / 2)`: the unit quaternion of the rotation vector `y`.
 pub(super) fn quaternion_of<T: Real>(y: &Vector3<T>) -> Vector4<T> {
     let theta = y.norm();
-    let half = theta / real(2.0);
-    let s = half_sine_over_angle(theta);
-    Vector4::new(half.cos(), s * y[0], s * y[1], s * y[2])
+    let (sine, cosine) = (theta / real(2.0)).sin_cos();
+    let s = if theta <= real(SERIES_BELOW) {
+        half_sine_over_angle(theta)
+    } else {
+        sine / theta
+    };
+    Vector4::new(cosine, s * y[0], s * y[1], s * y[2])
 }
 
 /// `sin(theta / 2) / theta`, its limit `1 / 2` at 0.
