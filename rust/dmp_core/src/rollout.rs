@@ -210,35 +210,11 @@ pub fn rollout<T: Real>(
     config.validate()?;
     let batch = input.validate(config)?;
     let (d, len) = (config.n_dims, config.trajectory_len());
-    let gains = StepGains::new(config);
-    let (zeros, ones) = (vec![T::zero(); GROUP * d], vec![T::one(); GROUP * d]);
+    let group = Group::new(config, input);
     let mut y = vec![T::zero(); batch * len];
-    let mut z = vec![
-        T::zero();
-        if with_z {
-            batch * len
-        } else {
-            batch.div_ceil(GROUP)
-        }
-    ];
-    let z_len = if with_z { GROUP * len } else { 1 };
-    for_each_trajectory(&mut y, GROUP * len, &mut z, z_len, |group, y_g, z_g| {
-        let (first, count) = (group * GROUP, y_g.len() / len);
-        let lanes = Lanes {
-            dims: d,
-            force: &input.force[first * len..(first + count) * len],
-            y0: &input.y0[first * d..(first + count) * d],
-            z0: rows(input.z0, &zeros, first, count, d),
-            goal: &input.goal[first * d..(first + count) * d],
-            scale: rows(input.scale, &ones, first, count, d),
-        };
-        let mut kernel = Forward {
-            gains,
-            input: &lanes,
-            y: y_g,
-            z: with_z.then_some(z_g),
-        };
-        in_lane_blocks(count * d, &mut kernel);
+    let (mut z, z_len) = velocities(batch, len, with_z);
+    for_each_trajectory(&mut y, GROUP * len, &mut z, z_len, |index, y_g, z_g| {
+        group.integrate(index, y_g, with_z.then_some(z_g));
     });
     // A value that is not finite stays so through every later step (infinities and NaN
     // propagate through the sums and products of an update; 0 * inf is NaN), so the last
@@ -249,6 +225,103 @@ pub fn rollout<T: Real>(
         y,
         z: with_z.then_some(z),
     })
+}
+
+/// The rollout of `input` with each trajectory's positions `(L, d)` turned by
+/// `map(b, positions, out)` into `width` values per sample (`b` the trajectory), the
+/// positions not kept: the
+/// mapped samples `(B, L, width)` and, with `with_z`, the scaled velocities `(B, L, d)`.
+/// The map must keep finite values finite and make infinite or NaN ones so in the last
+/// sample (the check of [`rollout`] reads the last sample alone).
+pub(crate) fn rollout_mapped<T: Real>(
+    config: &DmpConfig,
+    input: &RolloutInput<T>,
+    with_z: bool,
+    width: usize,
+    map: impl Fn(usize, &[T], &mut [T]) + Send + Sync,
+) -> Result<(Vec<T>, Option<Vec<T>>)> {
+    config.validate()?;
+    let batch = input.validate(config)?;
+    let (n, len) = (config.n_steps, config.trajectory_len());
+    let group = Group::new(config, input);
+    let mut out = vec![T::zero(); batch * n * width];
+    let (mut z, z_len) = velocities(batch, len, with_z);
+    for_each_trajectory(
+        &mut out,
+        GROUP * n * width,
+        &mut z,
+        z_len,
+        |index, out_g, z_g| {
+            let mut y_g = vec![T::zero(); out_g.len() / width * config.n_dims];
+            group.integrate(index, &mut y_g, with_z.then_some(z_g));
+            let trajectories = y_g.chunks(len).zip(out_g.chunks_mut(n * width));
+            for (i, (y, out)) in trajectories.enumerate() {
+                map(index * GROUP + i, y, out);
+            }
+        },
+    );
+    let ends = out
+        .chunks(n * width)
+        .flat_map(|t| &t[(n - 1) * width..])
+        .copied()
+        .collect();
+    check_result("y", ends)?;
+    Ok((out, with_z.then_some(z)))
+}
+
+/// The scaled-velocity buffer of a rollout and its chunk per group: `(B, L, d)` with
+/// `with_z`, else one unused value per group.
+fn velocities<T: Real>(batch: usize, len: usize, with_z: bool) -> (Vec<T>, usize) {
+    if with_z {
+        (vec![T::zero(); batch * len], GROUP * len)
+    } else {
+        (vec![T::zero(); batch.div_ceil(GROUP)], 1)
+    }
+}
+
+/// A rollout's inputs and gains, integrated a group of [`GROUP`] trajectories at a time.
+struct Group<'a, T> {
+    gains: StepGains<T>,
+    input: &'a RolloutInput<'a, T>,
+    dims: usize,
+    len: usize,
+    zeros: Vec<T>,
+    ones: Vec<T>,
+}
+
+impl<'a, T: Real> Group<'a, T> {
+    fn new(config: &DmpConfig, input: &'a RolloutInput<'a, T>) -> Self {
+        let d = config.n_dims;
+        Group {
+            gains: StepGains::new(config),
+            input,
+            dims: d,
+            len: config.trajectory_len(),
+            zeros: vec![T::zero(); GROUP * d],
+            ones: vec![T::one(); GROUP * d],
+        }
+    }
+
+    /// Integrates group `index` into `y` (and `z`), `(c, L, d)` for its `c` trajectories.
+    fn integrate(&self, index: usize, y: &mut [T], z: Option<&mut [T]>) {
+        let (d, len, input) = (self.dims, self.len, self.input);
+        let (first, count) = (index * GROUP, y.len() / len);
+        let lanes = Lanes {
+            dims: d,
+            force: &input.force[first * len..(first + count) * len],
+            y0: &input.y0[first * d..(first + count) * d],
+            z0: rows(input.z0, &self.zeros, first, count, d),
+            goal: &input.goal[first * d..(first + count) * d],
+            scale: rows(input.scale, &self.ones, first, count, d),
+        };
+        let mut kernel = Forward {
+            gains: self.gains,
+            input: &lanes,
+            y,
+            z,
+        };
+        in_lane_blocks(count * d, &mut kernel);
+    }
 }
 
 /// The force `(B, L, d)` that makes [`rollout`] reproduce the positions `y` `(B, L, d)`

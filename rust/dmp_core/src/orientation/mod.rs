@@ -292,9 +292,19 @@ pub fn rollout<T: Real>(
     let len = config.n_steps;
     match formulation {
         Formulation::LogSpace => {
-            let tangent = rollout::rollout(config, &input.tangent(&prepared), with_z)?;
-            let q = orientations_of(&tangent.y, &prepared.goal, len);
-            Ok(Orientations { q, z: tangent.z })
+            // the rollout of each trajectory's rotation vector, turned into quaternions
+            // while its group is still in cache
+            let goals: Vec<_> = (0..prepared.batch)
+                .map(|b| right(&quaternion_at(&prepared.goal, b)))
+                .collect();
+            let tangent = input.tangent(&prepared);
+            let (q, z) = rollout::rollout_mapped(config, &tangent, with_z, 4, |b, y, q| {
+                for (sample, out) in y.chunks(3).zip(q.chunks_mut(4)) {
+                    let e = quaternion_of(&Vector3::from_column_slice(sample));
+                    out.copy_from_slice((goals[b] * e).as_slice());
+                }
+            })?;
+            Ok(Orientations { q, z })
         }
         Formulation::Ude => {
             check_finite("force", input.force)?;
