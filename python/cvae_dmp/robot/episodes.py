@@ -30,7 +30,10 @@ from cvae_dmp.robot.skills import Entries, Plan, Skill
 
 __all__ = ["Episode", "Outcome", "Players", "play", "read_scenes"]
 
-Controller = Callable[[dict[str, np.ndarray]], tuple[np.ndarray, float]]
+#: Entries -> (target (3,), grip), or (target, grip, heading) where the hand turns.
+Controller = Callable[
+    [dict[str, np.ndarray]], tuple[np.ndarray, float] | tuple[np.ndarray, float, float]
+]
 
 
 @dataclass(frozen=True)
@@ -110,8 +113,9 @@ def play(episode: Episode, env: gymnasium.Env) -> Outcome:
     done = adapter.success(info)
     collision = adapter.collided(info)
     while not done:
-        target, grip = controller(entries)
-        obs, _, terminated, truncated, info = env.step(adapter.action(entries, target, grip))
+        obs, _, terminated, truncated, info = env.step(
+            adapter.action(entries, *controller(entries))
+        )
         entries = adapter.read(obs)
         path.append(entries["ee"])
         if episode.frames:

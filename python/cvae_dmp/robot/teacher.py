@@ -21,6 +21,10 @@ pick_place
 pick_place_wall
     The same, lifted higher (``wall_lift``): over the wall that stands between the cube and
     the goal.
+pick_place_rotate
+    Pick and place with the hand turned to the block's heading to grasp it and to the
+    goal's to set it down (the nearer of two headings half a turn apart), going no lower
+    until turned.
 reach_obstacle, pick_place_obstacle
     Reach and pick and place told of the box in the way (the ``obstacle`` entry): where
     the straight move to the target would cross the box's footprint (grown by
@@ -39,8 +43,11 @@ from cvae_dmp.robot.workspace import PANDA, Workspace
 
 __all__ = ["TASKS", "Geometry", "Policy", "teacher_policy"]
 
-#: A policy: the adapter's entries -> (end-effector target (3,), grip in [0, 1]).
-Policy = Callable[[dict[str, np.ndarray]], tuple[np.ndarray, float]]
+#: A policy: the adapter's entries -> (end-effector target (3,), grip in [0, 1]), and where
+#: the hand turns, the hand's heading (rad about the vertical) as a third value.
+Policy = Callable[
+    [dict[str, np.ndarray]], tuple[np.ndarray, float] | tuple[np.ndarray, float, float]
+]
 
 
 @dataclass(frozen=True)
@@ -97,6 +104,9 @@ class Geometry:
     clearance : float
         Obstacle scenes: how far the hand keeps from the box, above it and around its
         footprint (a carried cube hangs 2 cm below the hand).
+    turned : float
+        Pick and place with a heading: the hand goes no lower while it is farther than this
+        (rad) from the heading it turns to.
     """
 
     hover: float = 0.06
@@ -118,6 +128,7 @@ class Geometry:
     lost: float = 0.03
     wall_lift: float = 0.12
     clearance: float = 0.04
+    turned: float = 0.05
 
 
 def _funnel(ee: np.ndarray, point: np.ndarray, geometry: Geometry) -> float:
@@ -259,6 +270,35 @@ def _avoiding(policy: Policy, geometry: Geometry) -> Policy:
     return avoid
 
 
+def _turning(policy: Policy, geometry: Geometry) -> Policy:
+    """``policy`` (a pick and place) with the hand turned about the vertical: to the object's
+    heading until the object is lifted (the fingers close across its width), then to the
+    goal's; of the headings half a turn apart (the block's symmetry) the nearest the hand's,
+    within the hand's range. The hand goes no lower while it is farther than
+    ``geometry.turned`` from that heading."""
+    floor: float | None = None
+
+    def turn(entries: dict[str, np.ndarray]) -> tuple[np.ndarray, float, float]:
+        nonlocal floor
+        target, grip = policy(entries)
+        if floor is None:
+            floor = float(entries["object"][2])
+        lifted = grip > 0.5 and entries["object"][2] > floor + geometry.aligned
+        hand = float(entries["ee_heading"][0])
+        wanted = float(entries["goal_heading" if lifted else "object_heading"][0])
+        heading = hand + (wanted - hand + np.pi / 2) % np.pi - np.pi / 2
+        if abs(heading) > HAND_REACH:
+            heading -= np.sign(heading) * np.pi
+        if abs(heading - hand) > geometry.turned:
+            target = np.append(target[:2], max(float(target[2]), float(entries["ee"][2])))
+        return target, grip, heading
+
+    return turn
+
+
+#: How far the hand turns from its neutral heading (rad; the environment's range is 2.5).
+HAND_REACH = 2.0
+
 #: task -> the policy factory.
 TASKS: dict[str, Callable[[Geometry], Policy]] = {
     "reach": _reach,
@@ -267,6 +307,7 @@ TASKS: dict[str, Callable[[Geometry], Policy]] = {
     "pick_place_wall": lambda geometry: _pick_place(replace(geometry, lift=geometry.wall_lift)),
     "reach_obstacle": lambda geometry: _avoiding(_reach(geometry), geometry),
     "pick_place_obstacle": lambda geometry: _avoiding(_pick_place(geometry), geometry),
+    "pick_place_rotate": lambda geometry: _turning(_pick_place(geometry), geometry),
 }
 
 
@@ -276,7 +317,7 @@ def teacher_policy(task: str, geometry: Geometry | None = None) -> Policy:
     Parameters
     ----------
     task : {"reach", "push", "pick_place", "pick_place_wall", "reach_obstacle", \
-"pick_place_obstacle"}
+"pick_place_obstacle", "pick_place_rotate"}
     geometry : Geometry, optional
         The distances it works with (the default fits both our and panda-gym's scenes).
 
@@ -284,7 +325,8 @@ def teacher_policy(task: str, geometry: Geometry | None = None) -> Policy:
     -------
     Policy
         ``policy(entries) -> (target, grip)``: ``target`` (3,) the wanted end-effector
-        position (m), ``grip`` in [0, 1] (1 closes the fingers). It keeps its phase, so use
+        position (m), ``grip`` in [0, 1] (1 closes the fingers); for
+        ``"pick_place_rotate"`` also the hand's heading (rad). It keeps its phase, so use
         one per episode.
 
     Raises

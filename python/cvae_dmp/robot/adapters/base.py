@@ -22,7 +22,7 @@ from cvae_dmp.robot.workspace import Workspace
 if TYPE_CHECKING:
     from cvae_dmp.robot.teacher import Policy
 
-__all__ = ["ENTRIES", "Adapter", "commanded", "displacement", "environments"]
+__all__ = ["ENTRIES", "Adapter", "commanded", "displacement", "environments", "refuse_heading"]
 
 #: The entries of :meth:`Adapter.read`, with their sizes.
 ENTRIES: dict[str, int] = {"ee": 3, "gripper": 1, "object": 3, "goal": 3}
@@ -147,7 +147,13 @@ class Adapter(abc.ABC):
         return bool(info.get("collision", False))
 
     @abc.abstractmethod
-    def action(self, entries: dict[str, np.ndarray], target: np.ndarray, grip: float) -> np.ndarray:
+    def action(
+        self,
+        entries: dict[str, np.ndarray],
+        target: np.ndarray,
+        grip: float,
+        heading: float | None = None,
+    ) -> np.ndarray:
         """The action that moves the end effector towards ``target`` and sets the gripper.
 
         Parameters
@@ -159,11 +165,19 @@ class Adapter(abc.ABC):
         grip : float
             Gripper command in [0, 1]: 1 closes, 0 opens (ignored where the gripper is
             blocked).
+        heading : float, optional
+            Wanted heading of the hand about the vertical (rad), where the environment
+            turns the hand (its entries have ``"ee_heading"``); None keeps it.
 
         Returns
         -------
         ndarray of float32
             The environment's action.
+
+        Raises
+        ------
+        ValueError
+            For a ``heading`` where the environment cannot turn the hand.
         """
 
     def demonstrated(
@@ -192,9 +206,9 @@ class Adapter(abc.ABC):
 
     def goal_distance(self, obs: dict[str, np.ndarray], info: dict) -> float:
         """How far the episode is from its goal (m): ``achieved_goal`` to ``desired_goal``
-        of a goal-conditioned observation."""
+        of a goal-conditioned observation (their positions, the first three values)."""
         achieved, desired = np.asarray(obs["achieved_goal"]), np.asarray(obs["desired_goal"])
-        return float(np.linalg.norm(achieved - desired))
+        return float(np.linalg.norm(achieved[:3] - desired[:3]))
 
     def expert(self, task: str) -> Policy:
         """A fresh expert for one episode of ``task``: by default the scripted teacher.
@@ -207,6 +221,15 @@ class Adapter(abc.ABC):
         from cvae_dmp.robot.teacher import teacher_policy
 
         return teacher_policy(task)
+
+
+def refuse_heading(family: str, heading: float | None) -> None:
+    """Raise ValueError for a ``heading`` command to a family whose hand does not turn."""
+    if heading is not None:
+        raise ValueError(
+            f"heading: the hand of {family} environments points down and does not turn; "
+            "an orientation target needs an environment that turns it (pick_place_rotate)"
+        )
 
 
 def displacement(target: np.ndarray, ee: np.ndarray, scale: float) -> np.ndarray:

@@ -17,12 +17,13 @@ from typing import ClassVar
 import gymnasium
 import numpy as np
 
-from cvae_dmp.robot.adapters.base import Adapter, displacement
+from cvae_dmp.robot.adapters.base import Adapter, displacement, refuse_heading
 from cvae_dmp.robot.workspace import PANDA
 
 __all__ = ["MAX_WIDTH", "GoalEnvAdapter"]
 
 MAX_WIDTH = 0.08  # m between the Panda's fingers, fully open
+YAW_SCALE = 0.2  # rad per action unit where the hand turns (cvae_dmp.robot.envs.YAW_SCALE)
 #: observation size -> (robot entries, whether the gripper is free, whether there is an object)
 _LAYOUTS = {6: (6, False, False), 7: (7, True, False), 18: (6, False, True), 19: (7, True, True)}
 
@@ -86,7 +87,8 @@ class GoalEnvAdapter(Adapter):
                 f"{sorted(_LAYOUTS)}"
             )
         n_robot, free, has_object = _LAYOUTS[observation.size]
-        goal = np.asarray(obs["desired_goal"], dtype=np.float64).copy()
+        desired = np.asarray(obs["desired_goal"], dtype=np.float64)
+        goal = desired[:3].copy()
         width = observation[6] / MAX_WIDTH if free else 0.0
         entries = {
             "ee": observation[:3].copy(),
@@ -97,20 +99,44 @@ class GoalEnvAdapter(Adapter):
         }
         if "obstacle" in obs:
             entries["obstacle"] = np.asarray(obs["obstacle"], dtype=np.float64).copy()
+        if "heading" in obs:  # the hand turns: (x, y, z, heading) goals
+            achieved = np.asarray(obs["achieved_goal"], dtype=np.float64)
+            entries["ee_heading"] = np.asarray(obs["heading"], dtype=np.float64).copy()
+            entries["object_heading"] = achieved[3:4].copy()
+            entries["goal_heading"] = desired[3:4].copy()
         return entries
 
-    def action(self, entries: dict[str, np.ndarray], target: np.ndarray, grip: float) -> np.ndarray:
-        """The displacement towards ``target`` and, for a free gripper, -1 (close the
-        fingers) where ``grip > 1/2``, else +1 (open them): the teacher commands 0 or 1.
+    def action(
+        self,
+        entries: dict[str, np.ndarray],
+        target: np.ndarray,
+        grip: float,
+        heading: float | None = None,
+    ) -> np.ndarray:
+        """The displacement towards ``target``; for a free gripper, -1 (close the fingers)
+        where ``grip > 1/2``, else +1 (open them): the teacher commands 0 or 1; where the
+        hand turns, the turn towards ``heading`` (``YAW_SCALE`` rad per unit; none without
+        one).
 
         Returns
         -------
-        ndarray of float32, shape (3,) or (4,)
-            Shape (4,) where the observation has the finger width (the gripper is free).
+        ndarray of float32, shape (3,), (4,) or (5,)
+            Shape (4,) where the observation has the finger width (the gripper is free),
+            (5,) where the hand turns too.
+
+        Raises
+        ------
+        ValueError
+            For a ``heading`` where the hand does not turn.
         """
         move = displacement(target, entries["ee"], self.SCALE)
         if entries["free_gripper"][0]:
             move = np.append(move, -1.0 if grip > 0.5 else 1.0)
+        if "ee_heading" not in entries:
+            refuse_heading(self.family, heading)
+        else:
+            turn = 0.0 if heading is None else (heading - entries["ee_heading"][0]) / YAW_SCALE
+            move = np.append(move, np.clip(turn, -1.0, 1.0))
         return move.astype(np.float32)
 
     def success(self, info: dict) -> bool:

@@ -38,7 +38,7 @@ from typing import Any, ClassVar
 import gymnasium
 import numpy as np
 
-from cvae_dmp.robot.adapters.base import Adapter
+from cvae_dmp.robot.adapters.base import Adapter, refuse_heading
 from cvae_dmp.robot.teacher import Policy
 
 __all__ = [
@@ -310,9 +310,16 @@ class MetaWorldAdapter(Adapter):
             "raw": raw,
         }
 
-    def action(self, entries: dict[str, np.ndarray], target: np.ndarray, grip: float) -> np.ndarray:
+    def action(
+        self,
+        entries: dict[str, np.ndarray],
+        target: np.ndarray,
+        grip: float,
+        heading: float | None = None,
+    ) -> np.ndarray:
         """The displacement that moves the setpoint to ``target`` (at most
-        :data:`MOCAP_STEP` per tick and axis), and the effort ``2 grip - 1``.
+        :data:`MOCAP_STEP` per tick and axis), and the effort ``2 grip - 1``; Meta-World's
+        hand does not turn (a ``heading`` is a ValueError).
 
         The hand then follows its setpoint as it followed the expert's: a replayed setpoint
         path presses where the demonstration pressed (a handle pulled against its spring).
@@ -321,6 +328,7 @@ class MetaWorldAdapter(Adapter):
         -------
         ndarray of float32, shape (4,)
         """
+        refuse_heading(self.family, heading)
         offset = np.asarray(target, dtype=np.float64) - entries["setpoint"]
         move = np.clip(offset / MOCAP_STEP, -1.0, 1.0)
         return np.append(move, 2.0 * float(np.clip(grip, 0.0, 1.0)) - 1.0).astype(np.float32)

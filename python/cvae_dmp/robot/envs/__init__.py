@@ -9,6 +9,7 @@ id                             task                                        steps
 ``cvae_dmp/PickPlaceWall-v0``  carry the cube over a wall to a goal        50
 ``cvae_dmp/ReachObstacle-v0``  reach, a box between the hand and the cube  50
 ``cvae_dmp/PickPlaceObstacle-v0``  pick and place, a box on the way        50
+``cvae_dmp/PickPlaceRotate-v0``    place a block at a goal heading too      50
 =============================  ==========================================  ===========
 
 ``gymnasium.make("cvae_dmp/Push-v0")`` builds one once this package is imported.
@@ -20,6 +21,7 @@ import gymnasium
 
 from cvae_dmp.robot.envs.table import (
     ACTION_SCALE,
+    BLOCK_HALF,
     CUBE_HALF,
     CUBE_MASS,
     FINGER_DEPTH,
@@ -27,9 +29,11 @@ from cvae_dmp.robot.envs.table import (
     N_SUBSTEPS,
     TIMESTEP,
     WALL_HALF,
+    YAW_SCALE,
     ObstacleScene,
     PickPlaceEnv,
     PickPlaceObstacleEnv,
+    PickPlaceRotateEnv,
     PickPlaceWallEnv,
     PushEnv,
     ReachEnv,
@@ -39,6 +43,7 @@ from cvae_dmp.robot.envs.table import (
 
 __all__ = [
     "ACTION_SCALE",
+    "BLOCK_HALF",
     "CUBE_HALF",
     "CUBE_MASS",
     "ENV_IDS",
@@ -47,9 +52,11 @@ __all__ = [
     "N_SUBSTEPS",
     "TIMESTEP",
     "WALL_HALF",
+    "YAW_SCALE",
     "ObstacleScene",
     "PickPlaceEnv",
     "PickPlaceObstacleEnv",
+    "PickPlaceRotateEnv",
     "PickPlaceWallEnv",
     "PushEnv",
     "ReachEnv",
@@ -65,6 +72,7 @@ ENV_IDS: dict[str, tuple[str, type[TableEnv], int]] = {
     "pick_place_wall": ("cvae_dmp/PickPlaceWall-v0", PickPlaceWallEnv, MAX_STEPS),
     "reach_obstacle": ("cvae_dmp/ReachObstacle-v0", ReachObstacleEnv, MAX_STEPS),
     "pick_place_obstacle": ("cvae_dmp/PickPlaceObstacle-v0", PickPlaceObstacleEnv, MAX_STEPS),
+    "pick_place_rotate": ("cvae_dmp/PickPlaceRotate-v0", PickPlaceRotateEnv, MAX_STEPS),
 }
 
 for _id, _cls, _limit in ENV_IDS.values():

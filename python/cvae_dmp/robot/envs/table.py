@@ -23,6 +23,7 @@ fingers. :meth:`TableEnv.reset` restores the physics state saved when the scene 
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any, ClassVar
 
 import gymnasium as gym
@@ -34,6 +35,7 @@ from pybullet_utils.bullet_client import BulletClient
 
 __all__ = [
     "ACTION_SCALE",
+    "BLOCK_HALF",
     "CUBE_HALF",
     "CUBE_MASS",
     "FINGER_DEPTH",
@@ -42,6 +44,7 @@ __all__ = [
     "ObstacleScene",
     "PickPlaceEnv",
     "PickPlaceObstacleEnv",
+    "PickPlaceRotateEnv",
     "PickPlaceWallEnv",
     "PushEnv",
     "ReachEnv",
@@ -71,6 +74,12 @@ _FORCES = (87.0, 87.0, 87.0, 87.0, 12.0, 120.0, 120.0)
 _DOWN = (1.0, 0.0, 0.0, 0.0)  # quaternion (x, y, z, w): the hand points down
 _BASE = (-0.6, 0.0, 0.0)
 _RANGE = 0.15  # cube and goal xy in [-_RANGE, _RANGE]^2
+#: The hand's turn per unit of the action and tick (rad), where the action turns it.
+YAW_SCALE = 0.2
+#: The hand's heading stays within this of its neutral one (rad): the last joint's range.
+HAND_YAW_RANGE = 2.5
+#: Half extents (m) of PickPlaceRotateEnv's block: 8 x 4 x 4 cm.
+BLOCK_HALF = (0.04, 0.02, 0.02)
 #: Half the wall's length (along x), thickness and height (m), of PickPlaceWallEnv.
 WALL_HALF = (0.2, 0.01, 0.03)
 _TOUCH = np.array([0.0, 0.0, CUBE_HALF + FINGER_DEPTH])  # cube centre -> reach goal
@@ -93,6 +102,10 @@ class TableEnv(gym.Env):
         "render_modes": ["rgb_array"],
         "render_fps": 1.0 / (TIMESTEP * N_SUBSTEPS),
     }
+    #: Half extents of the object (m): the 4 cm cube.
+    OBJECT_HALF: ClassVar[tuple[float, float, float]] = (CUBE_HALF, CUBE_HALF, CUBE_HALF)
+    #: Whether the action turns the hand about the vertical (a fifth component).
+    TURNS_HAND: ClassVar[bool] = False
 
     def __init__(
         self,
@@ -117,7 +130,11 @@ class TableEnv(gym.Env):
                 self.robot, finger, lateralFriction=FINGER_FRICTION, spinningFriction=0.001
             )
         self.cube = box_body(
-            self.sim, [CUBE_HALF] * 3, [0.0, 0.0, CUBE_HALF], [0.1, 0.8, 0.1, 1.0], CUBE_MASS
+            self.sim,
+            self.OBJECT_HALF,
+            [0.0, 0.0, self.OBJECT_HALF[2]],
+            [0.1, 0.8, 0.1, 1.0],
+            CUBE_MASS,
         )
         self.sim.changeDynamics(self.cube, -1, lateralFriction=FRICTION)
         ghost = self.sim.createVisualShape(
@@ -125,9 +142,10 @@ class TableEnv(gym.Env):
         )
         self.marker = self.sim.createMultiBody(0.0, -1, ghost, [0.0, 0.0, 0.5])
         self._add_bodies()
-        n_action = 3 if self.block_gripper else 4
+        n_action = (3 if self.block_gripper else 4) + int(self.TURNS_HAND)
         self.action_space = spaces.Box(-1.0, 1.0, shape=(n_action,), dtype=np.float32)
         self.goal = np.zeros(3)
+        self.hand_yaw = 0.0  # the hand's commanded heading about the vertical (rad)
         self._built = self.sim.saveState()
         obs = self._obs()
         self.observation_space = spaces.Dict(
@@ -151,11 +169,14 @@ class TableEnv(gym.Env):
         return float(sum(self.sim.getJointState(self.robot, f)[0] for f in _FINGERS))
 
     def _drive(self, target: np.ndarray, width: float) -> None:
+        down = _DOWN
+        if self.TURNS_HAND:
+            down = self.sim.getQuaternionFromEuler([np.pi, 0.0, self.hand_yaw])
         angles = self.sim.calculateInverseKinematics(
             self.robot,
             _EE_LINK,
             target,
-            _DOWN,
+            down,
             jointDamping=[0.01] * 9,
             maxNumIterations=50,
             residualThreshold=1e-5,
@@ -204,6 +225,14 @@ class TableEnv(gym.Env):
         """Cube and goal positions (3,) for a new episode, from ``self.np_random``."""
         raise NotImplementedError
 
+    def _marker_position(self) -> np.ndarray:
+        """Where the goal marker is drawn (3,): the desired goal."""
+        return self._desired()
+
+    def _object_orientation(self) -> tuple[float, float, float, float]:
+        """The object's orientation at reset (x, y, z, w): upright, unturned."""
+        return (0.0, 0.0, 0.0, 1.0)
+
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[dict[str, np.ndarray], dict[str, Any]]:
@@ -215,10 +244,11 @@ class TableEnv(gym.Env):
             self.sim.resetJointState(self.robot, joint, angle)
         for finger in _FINGERS:
             self.sim.resetJointState(self.robot, finger, 0.0 if self.block_gripper else 0.04)
+        self.hand_yaw = 0.0
         cube, self.goal = self._sample_scene()
-        self.sim.resetBasePositionAndOrientation(self.cube, cube, [0.0, 0.0, 0.0, 1.0])
+        self.sim.resetBasePositionAndOrientation(self.cube, cube, self._object_orientation())
         self.sim.resetBaseVelocity(self.cube, [0.0, 0.0, 0.0], [0.0, 0.0, 0.0])
-        self.sim.resetBasePositionAndOrientation(self.marker, self._desired(), [0, 0, 0, 1])
+        self.sim.resetBasePositionAndOrientation(self.marker, self._marker_position(), [0, 0, 0, 1])
         self._drive(self.ee_position(), 0.0 if self.block_gripper else 0.08)
         obs = self._obs()
         return obs, {"is_success": self._success(obs)}
@@ -240,12 +270,17 @@ class TableEnv(gym.Env):
         width = (
             0.0 if self.block_gripper else np.clip(self.finger_width() + 0.2 * action[3], 0, 0.08)
         )
+        if self.TURNS_HAND:
+            turned = self.hand_yaw + YAW_SCALE * float(action[-1])
+            self.hand_yaw = float(np.clip(turned, -HAND_YAW_RANGE, HAND_YAW_RANGE))
         self._drive(target, width)
         for _ in range(N_SUBSTEPS):
             self.sim.stepSimulation()
         obs = self._obs()
         if self._tracks_cube():
-            self.sim.resetBasePositionAndOrientation(self.marker, self._desired(), [0, 0, 0, 1])
+            self.sim.resetBasePositionAndOrientation(
+                self.marker, self._marker_position(), [0, 0, 0, 1]
+            )
         success = self._success(obs)
         reward = float(self.compute_reward(obs["achieved_goal"], obs["desired_goal"], {}))
         return obs, reward, success, False, {"is_success": success}
@@ -409,6 +444,83 @@ class PickPlaceWallEnv(TableEnv):
         x = self.np_random.uniform(-_RANGE, _RANGE, size=2)
         y = self.np_random.uniform(self.CLEARANCE, _RANGE, size=2) * np.array([side, -side])
         return np.array([x[0], y[0], CUBE_HALF]), np.array([x[1], y[1], CUBE_HALF])
+
+
+class PickPlaceRotateEnv(TableEnv):
+    """Pick up a block (:data:`BLOCK_HALF`: 8 x 4 x 4 cm) and set it down on the table at
+    the goal, turned to the goal's heading.
+
+    The block lies on the table with its long side at a heading drawn in [-90, 90] degrees;
+    the goal, on the table at least 0.1 m from it in the plane, has a heading drawn in the
+    same range. The action has a fifth component that turns the hand about the vertical
+    (:data:`YAW_SCALE` rad per unit and tick); the fingers close across the hand's heading,
+    so the hand must turn to the block's heading to grasp it across its 4 cm width, and to
+    the goal's (or half a turn from it) to place it. ``achieved_goal`` and
+    ``desired_goal`` are ``(x, y, z, heading)`` (the block's measured); the observation
+    gains ``"heading"`` (1,), the hand's, measured. Success: the block's centre within
+    0.05 m of the goal and its heading within ``HEADING_TOLERANCE`` of the goal's, the
+    block's half-turn symmetry counted.
+    """
+
+    OBJECT_HALF = BLOCK_HALF
+    TURNS_HAND = True
+    HEADING_TOLERANCE = np.radians(10.0)
+
+    def __init__(self, render_mode: str | None = None) -> None:
+        self._block_yaw, self.goal_yaw = 0.0, 0.0
+        super().__init__(render_mode, distance_threshold=0.05, block_gripper=False)
+
+    def _sample_scene(self) -> tuple[np.ndarray, np.ndarray]:
+        cube, goal = self._cube_and_goal()
+        self._block_yaw, self.goal_yaw = self.np_random.uniform(-np.pi / 2, np.pi / 2, size=2)
+        return cube, goal
+
+    def _object_orientation(self) -> tuple[float, float, float, float]:
+        return tuple(self.sim.getQuaternionFromEuler([0.0, 0.0, self._block_yaw]))
+
+    def _hand_heading(self) -> float:
+        return _heading_of(self.sim, self.sim.getLinkState(self.robot, _EE_LINK)[1])
+
+    def _block_heading(self) -> float:
+        return _heading_of(self.sim, self.sim.getBasePositionAndOrientation(self.cube)[1])
+
+    def _obs(self) -> dict[str, np.ndarray]:
+        obs = super()._obs()
+        obs["heading"] = np.array([self._hand_heading()], dtype=np.float32)
+        return obs
+
+    def _achieved(self) -> np.ndarray:
+        return np.append(self.cube_position(), self._block_heading())
+
+    def _desired(self) -> np.ndarray:
+        return np.append(self.goal, self.goal_yaw)
+
+    def _marker_position(self) -> np.ndarray:
+        return self.goal.copy()
+
+    def is_success(self, achieved_goal: np.ndarray, desired_goal: np.ndarray) -> np.ndarray:
+        """Whether each achieved goal (x, y, z, heading) lies within ``distance_threshold``
+        of its desired goal and within ``HEADING_TOLERANCE`` of its heading, up to a half
+        turn.
+
+        Parameters
+        ----------
+        achieved_goal, desired_goal : ndarray, shape (4,) or (B, 4)
+
+        Returns
+        -------
+        ndarray of bool, shape () or (B,)
+        """
+        achieved, desired = np.asarray(achieved_goal), np.asarray(desired_goal)
+        near = super().is_success(achieved[..., :3], desired[..., :3])
+        turn = (achieved[..., 3] - desired[..., 3] + np.pi / 2) % np.pi - np.pi / 2
+        return np.asarray(near & (np.abs(turn) < self.HEADING_TOLERANCE))
+
+
+def _heading_of(sim: BulletClient, quaternion: Sequence[float]) -> float:
+    """The heading (rad) of a body's x-axis in the plane, from its orientation (x, y, z, w)."""
+    r = sim.getMatrixFromQuaternion(quaternion)  # row-major 3 x 3
+    return float(np.arctan2(r[3], r[0]))
 
 
 def box_body(
