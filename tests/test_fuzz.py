@@ -21,7 +21,7 @@ import numpy as np
 import pytest
 import torch
 from api_cases import ARGS, B, D, L, M, N, call, outputs
-from cvae_dmp import CVAEDMP, CvaeDmpError, DataError, Dataset, DMPConfig, rollout
+from cvae_dmp import CVAEDMP, CvaeDmpError, DataError, Dataset, DMPConfig, orientation, rollout
 from cvae_dmp._options import MAX_SEED, Parser
 from cvae_dmp.cli import build_parser, main
 from cvae_dmp.model import ModelConfig
@@ -40,7 +40,7 @@ VALUES = st.one_of(
     st.floats(-10.0, 10.0),
     st.sampled_from([0.0, 1e-170, -1e-300, 1e154, -1e200, 1e300, np.nan, np.inf, -np.inf]),
 )
-SIZES = {"B": B, "L": L, "d": D, "N": N, "M": M}
+SIZES = {"B": B, "L": L, "d": D, "N": N, "M": M, "3": 3, "4": 4}
 
 
 @st.composite
@@ -96,6 +96,75 @@ def test_public_functions(case, use_torch) -> None:
     if name == "rollout":  # correct: the rollout starts at y0
         y0 = np.asarray(arrays["y0"], dtype=np.float64)
         np.testing.assert_array_equal(np.asarray(result)[:, 0], np.broadcast_to(y0, (B, D)))
+
+
+#: The orientation functions' array arguments (quaternions ``...4``, tangent arrays ``...3``).
+ORIENTATION_ARGS = {
+    "rollout": {"force": "BL3", "q0": "B4", "goal": "B4", "z0": "B3", "scale": "B3"},
+    "inverse_dynamics": {"q": "BL4", "goal": "B4", "z0": "B3"},
+    "fit_weights": {"q": "BL4"},
+    "forcing": {"weights": "B3N", "q0": "B4", "goal": "B4"},
+    "log_map": {"q": "BM4", "goal": "B4"},
+    "exp_map": {"y": "BM3", "goal": "B4"},
+    "step": {"q": "B4", "z": "B3", "force": "BL3", "goal": "B4", "scale": "B3"},
+}
+ORIENTATION_CFG = DMPConfig(n_dims=3, n_basis=N, n_steps=L, run_time=0.5, scaling="none")
+
+
+def _orientation_call(name: str, a: dict, formulation: str):
+    """Run ``cvae_dmp.orientation.<name>`` on the arrays ``a`` (keyed as in ORIENTATION_ARGS)."""
+    cfg, kind = ORIENTATION_CFG, {"formulation": formulation}
+    if name == "rollout":
+        return orientation.rollout(
+            a["force"], a["q0"], a["goal"], cfg, z0=a["z0"], scale=a["scale"], **kind
+        )
+    if name == "inverse_dynamics":
+        return orientation.inverse_dynamics(a["q"], cfg, goal=a["goal"], z0=a["z0"], **kind)
+    if name == "fit_weights":
+        return orientation.fit_weights(a["q"], cfg, **kind)
+    if name == "forcing":
+        return orientation.forcing(a["weights"], cfg, a["q0"], a["goal"])
+    if name == "log_map":
+        return orientation.log_map(a["q"], a["goal"])
+    if name == "exp_map":
+        return orientation.exp_map(a["y"], a["goal"])
+    return orientation.step(a["q"], a["z"], 2, a["force"], a["goal"], cfg, 3, a["scale"], **kind)
+
+
+@st.composite
+def orientation_arguments(draw) -> tuple[str, dict, str]:
+    name = draw(st.sampled_from(sorted(ORIENTATION_ARGS)))
+    arrays = {}
+    for arg, axes in ORIENTATION_ARGS[name].items():
+        values = draw(argument(axes))
+        if axes.endswith("4") and values.ndim and draw(st.integers(0, 3)):  # mostly unit
+            with np.errstate(all="ignore"):
+                values = values / np.linalg.norm(values, axis=-1, keepdims=True)
+        arrays[arg] = values
+    return name, arrays, draw(st.sampled_from(["log", "ude"]))
+
+
+@settings(SETTINGS, max_examples=300)
+@given(case=orientation_arguments(), use_torch=st.booleans())
+def test_orientation_functions(case, use_torch) -> None:
+    """A CvaeDmpError, or finite results whose quaternions are of unit norm."""
+    name, arrays, formulation = case
+    if use_torch:
+        arrays = {k: torch.from_numpy(np.ascontiguousarray(v)) for k, v in arrays.items()}
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", UserWarning)  # fit_weights' half turns
+            result = _orientation_call(name, arrays, formulation)
+    except CvaeDmpError as err:
+        event(f"orientation.{name}: {type(err).__name__}")
+        assert str(err)
+        return
+    event(f"orientation.{name}: a result")
+    _check_finite(result)
+    first = outputs(result)[0]
+    first = first.numpy() if isinstance(first, torch.Tensor) else np.asarray(first)
+    if name in ("rollout", "exp_map", "step"):
+        np.testing.assert_allclose(np.linalg.norm(first, axis=-1), 1.0, atol=1e-9)
 
 
 def _mostly(draw, usual: st.SearchStrategy, unusual: st.SearchStrategy):

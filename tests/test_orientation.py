@@ -88,6 +88,9 @@ def test_the_maps_are_scipys_rotation_vectors_and_ignore_the_sign() -> None:
     assert _same_orientations(back, q).max() < 1e-14
     np.testing.assert_allclose(np.linalg.norm(back, axis=-1), 1.0, atol=1e-15)
     assert np.linalg.norm(y, axis=-1).max() <= np.pi
+    # rotation vectors whose squares overflow still map to unit quaternions (hypothesis found it)
+    huge = orientation.exp_map(np.full((1, 2, 3), 1e154), goal[:1])
+    np.testing.assert_allclose(np.linalg.norm(huge, axis=-1), 1.0, atol=1e-12)
 
 
 @pytest.mark.parametrize("formulation", ["log", "ude"])

@@ -139,7 +139,7 @@ pub fn exp_map<T: Real>(y: &[T], goal: &[T]) -> Result<Vec<T>> {
     let (batch, per_trajectory) = points_per_goal("y", y, 3, goal)?;
     check_finite("y", y)?;
     let goal = unit_quaternions("goal", goal, batch, 1)?;
-    Ok(orientations_of(y, &goal, per_trajectory.max(1)))
+    check_result("q", orientations_of(y, &goal, per_trajectory.max(1)))
 }
 
 /// Gradients through [`log_map`] or [`exp_map`]: with respect to their first argument

@@ -73,7 +73,7 @@ pub(super) fn rotation_vector_jacobian<T: Real>(p: &Vector4<T>) -> Matrix3x4<T> 
 
 /// `exp(y / 2)`: the unit quaternion of the rotation vector `y`.
 pub(super) fn quaternion_of<T: Real>(y: &Vector3<T>) -> Vector4<T> {
-    let theta = y.norm();
+    let theta = norm_of(y);
     let (sine, cosine) = (theta / real(2.0)).sin_cos();
     let s = if theta <= real(SERIES_BELOW) {
         half_sine_over_angle(theta)
@@ -93,9 +93,19 @@ pub(super) fn half_sine_over_angle<T: Real>(theta: T) -> T {
     }
 }
 
+/// `|y|` without overflow in its squares (components up to the float range).
+fn norm_of<T: Real>(y: &Vector3<T>) -> T {
+    let largest = y.amax();
+    if largest > T::zero() && largest.is_finite() {
+        (y / largest).norm() * largest
+    } else {
+        y.norm()
+    }
+}
+
 /// The derivative `(4, 3)` of [`quaternion_of`] at `y`.
 pub(super) fn quaternion_jacobian<T: Real>(y: &Vector3<T>) -> Matrix4x3<T> {
-    let theta = y.norm();
+    let theta = norm_of(y);
     let s = half_sine_over_angle(theta);
     // (ds / dtheta) / theta
     let c = if theta <= real(SERIES_BELOW) {
