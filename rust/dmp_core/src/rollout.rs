@@ -228,11 +228,11 @@ pub fn rollout<T: Real>(
 }
 
 /// The rollout of `input` with each trajectory's positions `(L, d)` turned by
-/// `map(b, positions, out)` into `width` values per sample (`b` the trajectory), the
-/// positions not kept: the
-/// mapped samples `(B, L, width)` and, with `with_z`, the scaled velocities `(B, L, d)`.
-/// The map must keep finite values finite and make infinite or NaN ones so in the last
-/// sample (the check of [`rollout`] reads the last sample alone).
+/// `map(b, positions, out)` into `width` values per sample (`b` the trajectory), while its
+/// group is in cache; the positions are not kept. Returns the mapped samples
+/// `(B, L, width)` and, with `with_z`, the scaled velocities `(B, L, d)`. The map must keep
+/// finite values finite, and infinite or NaN ones so in the last sample (the check of
+/// [`rollout`] reads the last sample alone).
 pub(crate) fn rollout_mapped<T: Real>(
     config: &DmpConfig,
     input: &RolloutInput<T>,
