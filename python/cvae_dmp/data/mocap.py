@@ -5,7 +5,7 @@
 then per joint either a unit quaternion ``(w, x, y, z)`` (a spherical joint) or an angle in
 radians (a revolute one), in the order of :data:`HUMANOID_JOINTS`.
 
->>> clip = load_mocap(mocap_path("walk"))  # doctest: +SKIP
+>>> clip = load_mocap(mocap_clips()["walk"])  # doctest: +SKIP
 >>> clip.joints["right_hip"].shape
 (39, 4)
 """

@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from cvae_dmp.dynamics.config import DMPConfig
 from cvae_dmp.errors import ArgumentTypeError, DataError, OutOfRangeError, ShapeError
 
 Array = np.ndarray | torch.Tensor
@@ -233,3 +234,17 @@ def like(value: np.ndarray, reference: Array) -> Array:
     if isinstance(reference, torch.Tensor):
         return torch.from_numpy(value).to(reference.device)
     return value
+
+
+def check_config(config: object) -> DMPConfig:
+    """``config``, checked to be a :class:`~cvae_dmp.DMPConfig` (ArgumentTypeError)."""
+    if not isinstance(config, DMPConfig):
+        raise ArgumentTypeError(f"config: expected a DMPConfig, got {type(config).__name__}")
+    return config
+
+
+def real_number(name: str, value: object) -> float:
+    """``value`` as a float, checked to be a real number (not a bool: ArgumentTypeError)."""
+    if isinstance(value, bool) or not isinstance(value, (int, float, np.integer, np.floating)):
+        raise ArgumentTypeError(f"{name}: expected a real number, got {value!r}")
+    return float(value)

@@ -18,15 +18,17 @@ from cvae_dmp import _core
 from cvae_dmp.dynamics._arrays import (
     Array,
     Spec,
+    check_config,
     check_step_count,
     like,
     prepare,
+    real_number,
     step_indices,
     to_numpy,
 )
 from cvae_dmp.dynamics._autograd import BoxPenetration, Forcing, Rollout, ViaPointDistance
 from cvae_dmp.dynamics.config import DMPConfig, core_config
-from cvae_dmp.errors import ArgumentTypeError, ShapeError
+from cvae_dmp.errors import ShapeError
 
 __all__ = [
     "box_penetration",
@@ -38,12 +40,6 @@ __all__ = [
     "step",
     "via_point_distance",
 ]
-
-
-def _check_config(config: object) -> DMPConfig:
-    if not isinstance(config, DMPConfig):
-        raise ArgumentTypeError(f"config: expected a DMPConfig, got {type(config).__name__}")
-    return config
 
 
 @lru_cache(maxsize=256)
@@ -88,7 +84,7 @@ def rollout(
     z : array, shape (B, L, d) or (L, d)
         Scaled velocities, with ``return_z`` only.
     """
-    config = _check_config(config)
+    config = check_config(config)
     call = prepare(
         _trajectory(config, "force"),
         force,
@@ -129,7 +125,7 @@ def inverse_dynamics(
         ``rollout(force, y[:, 0], goal, config, z0)`` equals ``y`` to round-off; the last
         sample repeats the one before it. Not differentiable.
     """
-    config = _check_config(config)
+    config = check_config(config)
     call = prepare(
         _trajectory(config, "y"), y, {_row(config, "goal"): goal, _row(config, "z0"): z0}
     )
@@ -167,15 +163,10 @@ def fit_weights(y: Array, config: DMPConfig, regularization: float = 1e-8) -> Ar
         When the weights overflow (demonstrations far from order one, e.g. ``1e300`` or
         ``1e-170``, whose frame's squared norm leaves the float range).
     """
-    config = _check_config(config)
+    config = check_config(config)
     call = prepare(_trajectory(config, "y"), y, {})
-    if isinstance(regularization, bool) or not isinstance(
-        regularization, (int, float, np.integer, np.floating)
-    ):
-        raise ArgumentTypeError(f"regularization: expected a real number, got {regularization!r}")
-    weights = _core.fit_weights(
-        core_config(config), to_numpy(call.arrays["y"]), float(regularization)
-    )
+    regularization = real_number("regularization", regularization)
+    weights = _core.fit_weights(core_config(config), to_numpy(call.arrays["y"]), regularization)
     return call.finish(like(weights, call.arrays["y"]))
 
 
@@ -199,7 +190,7 @@ def frame_matrices(y0: Array, goal: Array, config: DMPConfig, inverse: bool = Fa
     ValueError
         Naming the first trajectory whose frame is singular (see ``docs/dynamics.md``).
     """
-    config = _check_config(config)
+    config = check_config(config)
     call = prepare(_row(config, "y0"), y0, {_row(config, "goal"): goal})
     a = call.arrays
     out = _core.frame_matrices(
@@ -222,7 +213,7 @@ def forcing(weights: Array, config: DMPConfig, y0: Array, goal: Array) -> Array:
     -------
     force : array, shape (B, L, d) or (L, d)
     """
-    config = _check_config(config)
+    config = check_config(config)
     call = prepare(
         Spec("weights", (config.n_dims, config.n_basis)),
         weights,
@@ -306,7 +297,7 @@ def step(
     OutOfRangeError
         For ``n_steps`` or ``k`` outside the bounds above, or a negative ``k``.
     """
-    config = _check_config(config)
+    config = check_config(config)
     check_step_count(n_steps)
     call = prepare(
         _trajectory(config, "force"),

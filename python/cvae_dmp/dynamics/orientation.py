@@ -33,9 +33,11 @@ from cvae_dmp import _core
 from cvae_dmp.dynamics._arrays import (
     Array,
     Spec,
+    check_config,
     check_step_count,
     like,
     prepare,
+    real_number,
     step_indices,
     to_numpy,
 )
@@ -59,8 +61,7 @@ Formulation = Literal["log", "ude"]
 
 
 def _check_config(config: object) -> DMPConfig:
-    if not isinstance(config, DMPConfig):
-        raise ArgumentTypeError(f"config: expected a DMPConfig, got {type(config).__name__}")
+    config = check_config(config)
     if config.n_dims != 3:
         raise ConfigError(
             f"config: n_dims must be 3 for orientations (the tangent space of the rotations), "
@@ -246,14 +247,11 @@ def fit_weights(
         ``inverse_dynamics(q, config, formulation=formulation)``. Not differentiable.
     """
     config = _check_config(config)
-    if isinstance(regularization, bool) or not isinstance(
-        regularization, (int, float, np.integer, np.floating)
-    ):
-        raise ArgumentTypeError(f"regularization: expected a real number, got {regularization!r}")
+    regularization = real_number("regularization", regularization)
     call = prepare(_spec("q", config.n_steps, 4), q, {})
     tracks = to_numpy(call.arrays["q"])
     weights = _core.orientation_fit_weights(
-        core_config(config), formulation, tracks, float(regularization)
+        core_config(config), formulation, tracks, regularization
     )
     if formulation == "log":
         _warn_of_half_turns(tracks)

@@ -270,6 +270,10 @@ def _avoiding(policy: Policy, geometry: Geometry) -> Policy:
     return avoid
 
 
+#: How far the hand turns from its neutral heading (rad; the environment's range is 2.5).
+HAND_REACH = 2.0
+
+
 def _turning(policy: Policy, geometry: Geometry) -> Policy:
     """``policy`` (a pick and place) with the hand turned about the vertical: to the object's
     heading until the object is lifted (the fingers close across its width), then to the
@@ -295,9 +299,6 @@ def _turning(policy: Policy, geometry: Geometry) -> Policy:
 
     return turn
 
-
-#: How far the hand turns from its neutral heading (rad; the environment's range is 2.5).
-HAND_REACH = 2.0
 
 #: task -> the policy factory.
 TASKS: dict[str, Callable[[Geometry], Policy]] = {

@@ -27,7 +27,9 @@ use nalgebra::{Vector3, Vector4};
 
 use crate::basis::ForcingBasis;
 use crate::config::DmpConfig;
-use crate::error::{check_array, check_finite, check_len, check_result, DmpError, Result};
+use crate::error::{
+    check_array, check_finite, check_len, check_result, DmpError, Result, ResultCheck,
+};
 use crate::forcing::{self, Endpoints};
 use crate::parallel::{for_each_chunk, for_each_trajectory};
 use crate::rollout::{
@@ -242,7 +244,7 @@ impl<T: Real> OrientationInput<'_, T> {
     fn prepare(&self, config: &DmpConfig) -> Result<Prepared<T>> {
         check_tangent(config)?;
         let batch = batch_size("force", self.force, config.trajectory_len(), "(B, L, 3)")?;
-        crate::error::check_len("q0", self.q0, 4 * batch, "(B, 4)")?;
+        check_len("q0", self.q0, 4 * batch, "(B, 4)")?;
         prepare_endpoints(config, self.q0, self.goal)
     }
 
@@ -312,7 +314,7 @@ pub fn rollout<T: Real>(
             let gains = ude::Gains::new(config);
             let mut q = vec![T::zero(); 4 * len * prepared.batch];
             let mut eta = vec![T::zero(); 3 * len * prepared.batch];
-            let finite = crate::error::ResultCheck::default();
+            let finite = ResultCheck::default();
             for_each_trajectory(&mut q, 4 * len, &mut eta, 3 * len, |b, q, eta| {
                 let force = &input.force[3 * len * b..3 * len * (b + 1)];
                 let (q0, goal) = (
@@ -350,20 +352,33 @@ pub fn inverse_dynamics<T: Real>(
         Some(goal) => unit_quaternions("goal", goal, batch, 1)?,
         None => last_samples(&q, len),
     };
+    inverse_of_unit(config, formulation, &q, &goal, z0)
+}
+
+/// [`inverse_dynamics`] of tracks `q` `(B, L, 4)` and goals `(B, 4)` already checked and
+/// normalised.
+fn inverse_of_unit<T: Real>(
+    config: &DmpConfig,
+    formulation: Formulation,
+    q: &[T],
+    goal: &[T],
+    z0: Option<&[T]>,
+) -> Result<Vec<T>> {
+    let len = config.n_steps;
+    let batch = goal.len() / 4;
     match formulation {
         Formulation::LogSpace => {
-            let y = tangent_of(&q, &goal, len);
+            let y = tangent_of(q, goal, len);
             rollout::inverse_dynamics(config, &y, Some(&vec![T::zero(); 3 * batch]), z0)
         }
         Formulation::Ude => {
             let (z0, _) = velocities_and_scales(z0, None, batch)?;
             let gains = ude::Gains::new(config);
             let mut force = vec![T::zero(); 3 * len * batch];
-            let mut unused = vec![T::zero(); batch];
-            let finite = crate::error::ResultCheck::default();
-            for_each_trajectory(&mut force, 3 * len, &mut unused, 1, |b, force, _| {
+            let finite = ResultCheck::default();
+            for_each_chunk(&mut force, 3 * len, |b, force| {
                 let track = &q[4 * len * b..4 * len * (b + 1)];
-                let (goal, z0) = (quaternion_at(&goal, b), vector_at(&z0, b));
+                let (goal, z0) = (quaternion_at(goal, b), vector_at(&z0, b));
                 ude::inverse(&gains, track, &goal, &z0, force);
                 finite.record(force.iter());
             });
@@ -389,12 +404,20 @@ pub fn fit_weights<T: Real>(
     regularization: f64,
 ) -> Result<Vec<T>> {
     let config = basis.config();
-    let force = inverse_dynamics(config, formulation, q, None, None)?;
+    check_tangent(config)?;
     let len = config.n_steps;
-    let q = unit_quaternions("q", q, q.len() / 4, len)?;
-    let starts: Vec<T> = q.chunks(4 * len).flat_map(|t| t[..4].to_vec()).collect();
-    let prepared = prepare_endpoints(config, &starts, &last_samples(&q, len))?;
-    forcing::fit_force(basis, &force, &prepared.endpoints(), regularization, "q")
+    let batch = batch_size("q", q, 4 * len, "(B, L, 4)")?;
+    let q = unit_quaternions("q", q, batch * len, len)?;
+    let (starts, goals): (Vec<T>, Vec<T>) = (
+        q.chunks(4 * len).flat_map(|t| t[..4].to_vec()).collect(),
+        last_samples(&q, len),
+    );
+    let force = inverse_of_unit(config, formulation, &q, &goals, None)?;
+    let endpoints = Endpoints {
+        y0: &tangent_of(&starts, &goals, 1),
+        goal: &vec![T::zero(); 3 * batch],
+    };
+    forcing::fit_force(basis, &force, &endpoints, regularization, "q")
 }
 
 /// The forcing `(B, L, 3)` of weights `(B, 3, N)` for starts `q0` and goals `(B, 4)`: the
