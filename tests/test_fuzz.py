@@ -73,6 +73,22 @@ def call_arguments(draw) -> tuple[str, dict]:
     return name, arrays
 
 
+def _finite_or_error(label: str, run, arrays: dict, use_torch: bool):
+    """``run(arrays)`` (as tensors with ``use_torch``): None where it raised a CvaeDmpError
+    with a message, else its result, checked to be finite."""
+    if use_torch:
+        arrays = {k: torch.from_numpy(np.ascontiguousarray(v)) for k, v in arrays.items()}
+    try:
+        result = run(arrays)
+    except CvaeDmpError as err:
+        event(f"{label}: {type(err).__name__}")
+        assert str(err)
+        return None
+    event(f"{label}: a result")
+    _check_finite(result)
+    return result
+
+
 def _check_finite(result) -> None:
     for out in outputs(result):
         values = out.detach().numpy() if isinstance(out, torch.Tensor) else np.asarray(out)
@@ -83,16 +99,9 @@ def _check_finite(result) -> None:
 @given(case=call_arguments(), use_torch=st.booleans())
 def test_public_functions(case, use_torch) -> None:
     name, arrays = case
-    if use_torch:
-        arrays = {k: torch.from_numpy(np.ascontiguousarray(v)) for k, v in arrays.items()}
-    try:
-        result = call(name, arrays)
-    except CvaeDmpError as err:
-        event(f"{name}: {type(err).__name__}")
-        assert str(err)
+    result = _finite_or_error(name, lambda a: call(name, a), arrays, use_torch)
+    if result is None:
         return
-    event(f"{name}: a result")
-    _check_finite(result)
     if name == "rollout":  # correct: the rollout starts at y0
         y0 = np.asarray(arrays["y0"], dtype=np.float64)
         np.testing.assert_array_equal(np.asarray(result)[:, 0], np.broadcast_to(y0, (B, D)))
@@ -149,18 +158,15 @@ def orientation_arguments(draw) -> tuple[str, dict, str]:
 def test_orientation_functions(case, use_torch) -> None:
     """A CvaeDmpError, or finite results whose quaternions are of unit norm."""
     name, arrays, formulation = case
-    if use_torch:
-        arrays = {k: torch.from_numpy(np.ascontiguousarray(v)) for k, v in arrays.items()}
-    try:
+
+    def run(a: dict):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", UserWarning)  # fit_weights' half turns
-            result = _orientation_call(name, arrays, formulation)
-    except CvaeDmpError as err:
-        event(f"orientation.{name}: {type(err).__name__}")
-        assert str(err)
+            return _orientation_call(name, a, formulation)
+
+    result = _finite_or_error(f"orientation.{name}", run, arrays, use_torch)
+    if result is None:
         return
-    event(f"orientation.{name}: a result")
-    _check_finite(result)
     first = outputs(result)[0]
     first = first.numpy() if isinstance(first, torch.Tensor) else np.asarray(first)
     if name in ("rollout", "exp_map", "step"):
