@@ -2,11 +2,13 @@
 
 For each environment family it records the teacher's demonstrations (10 per task, seeds
 from ``cvae_dmp.robot.runner.DEMO_SEED``), trains one CVAE-DMP on all their strokes, and runs
-every method of ``cvae-dmp robot`` on the same held-out seeds with the same executor. It
+every method of ``cvae-dmp robot`` on the same held-out seeds with the same executor (where
+the hand turns, also the model with its heading held fixed, on the model's seeds). It
 writes ``<out>/<env>.json`` (the ``cvae-dmp robot --method ...`` JSON), ``<out>/ablation.md``
 (the table of the docs) and a figure of executed paths per environment in ``--figures``.
 
     python scripts/robot_ablation.py --episodes 50 --model-episodes 200 100
+    python scripts/robot_ablation.py --families rotate    # pick and place with a turn
 """
 
 from __future__ import annotations
@@ -16,7 +18,13 @@ import json
 from pathlib import Path
 
 import numpy as np
-from cvae_dmp.robot.runner import ALL_METHODS, FAMILY_ENVS, run_methods, timed_training
+from cvae_dmp.robot.runner import (
+    FAMILY_ENVS,
+    TURNING_METHODS,
+    methods_of,
+    run_methods,
+    timed_training,
+)
 
 
 def main() -> None:
@@ -46,11 +54,13 @@ def main() -> None:
         model, timing = timed_training(family, progress=True)
         for env in FAMILY_ENVS[family]:
             figures = Path(args.figures) / env
+            methods = methods_of(env)
             results = run_methods(
-                env, ALL_METHODS, args.episodes, args.seed, model, figures, progress=True
+                env, methods, args.episodes, args.seed, model, figures, progress=True
             )
             long = args.model_episodes[family == "panda"]
-            results["model"] = run_methods(env, ["model"], long, args.seed, model)["model"]
+            rows = ["model", *(m for m in TURNING_METHODS if m in methods)]
+            results.update(run_methods(env, rows, long, args.seed, model))
             (out / f"{env}.json").write_text(
                 json.dumps({"env": env, **timing, "methods": results}, indent=2) + "\n"
             )
@@ -67,21 +77,24 @@ def _table(out: Path, args: argparse.Namespace) -> str:
         for env in order
         if (out / f"{env}.json").is_file()
     ]
-    head = "| env | " + " | ".join(ALL_METHODS) + " |"
+    methods = list(dict.fromkeys(m for _, result in rows for m in result["methods"]))
+    head = "| env | " + " | ".join(methods) + " |"
     lines = [
-        f"Success rate (mean steps) from seed {args.seed} on: the learned model on "
-        f"{args.model_episodes[0]} (ours) / {args.model_episodes[1]} (panda-gym) seeds, every "
-        f"other method on the first {args.episodes} of them. Made by "
-        "`python scripts/robot_ablation.py`.",
+        f"Success rate (mean steps) from seed {args.seed} on: the learned model (and where "
+        f"the hand turns, the model with its heading held fixed) on {args.model_episodes[0]} "
+        f"(ours) / {args.model_episodes[1]} (panda-gym) seeds, every other method on the "
+        f"first {args.episodes} of them. Made by `python scripts/robot_ablation.py`.",
         "",
         head,
-        "|" + "---|" * (len(ALL_METHODS) + 1),
+        "|" + "---|" * (len(methods) + 1),
     ]
     for env, result in rows:
         results = result["methods"]
         cells = [
             f"{100 * results[m]['success_rate']:.1f}% ({results[m]['mean_steps']:.1f})"
-            for m in ALL_METHODS
+            if m in results
+            else ""
+            for m in methods
         ]
         lines.append(f"| {env} | " + " | ".join(cells) + " |")
     lines += [

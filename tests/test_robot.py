@@ -320,8 +320,9 @@ def _scene(seed: int, env: str = "push") -> dict[str, np.ndarray]:
         environment.close()
 
 
-@pytest.mark.parametrize("method", METHODS)
+@pytest.mark.parametrize("method", [m for m in METHODS if m != "model-fixed-heading"])
 def test_every_method_plans_a_chain_from_the_hand_to_its_waypoints(model, method):
+    """(The heading held fixed: tests/test_robot_rotate.py, where the hand turns.)"""
     skill = Skill.learn(model.demonstrations, spec_for("pick_place"))
     scenes = [_scene(s, "pick_place") for s in (1, 2)]
     plan = plan_strokes(method, skill, scenes, model)

@@ -26,6 +26,7 @@ PYBULLET_ENVS = (
     "pick_place_wall",
     "reach_obstacle",
     "pick_place_obstacle",
+    "pick_place_rotate",
     "panda-reach",
     "panda-push",
     "panda-pick-place",
@@ -184,7 +185,8 @@ def test_the_teacher_succeeds(name):
         finally:
             env.close()
         assert success, f"{name} seed {seed}"
-        assert path.shape == (context["steps"][0] + 1, 4) and len(path) <= MAX_STEPS + 1
+        dims = 5 if adapter.turns(task) else 4  # pose paths end with the hand's heading
+        assert path.shape == (context["steps"][0] + 1, dims) and len(path) <= MAX_STEPS + 1
 
 
 def test_teacher_rejects_unknown_task():

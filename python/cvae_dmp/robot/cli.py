@@ -32,7 +32,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     """
     from cvae_dmp.robot.adapters import DIFFICULTY, ENV_NAMES, FEW_SHOT, GROUPS
     from cvae_dmp.robot.adapters.metaworld import VARIATIONS
-    from cvae_dmp.robot.runner import ALL_METHODS, OBSTACLE_METHODS
+    from cvae_dmp.robot.runner import ALL_METHODS, OBSTACLE_METHODS, TURNING_METHODS
 
     parser = subparsers.add_parser(
         "robot",
@@ -78,9 +78,10 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         "--method",
         nargs="+",
         default=["model"],
-        choices=(*ALL_METHODS, *OBSTACLE_METHODS, "all"),
+        choices=(*ALL_METHODS, *OBSTACLE_METHODS, *TURNING_METHODS, "all"),
         help="what makes the strokes (several, or all: side by side on the same seeds; in an "
-        "obstacle scene also model-unaware and straight-line-via)",
+        "obstacle scene also model-unaware and straight-line-via; where the hand turns also "
+        "model-fixed-heading)",
     )
     parser.add_argument(
         "--episodes",

@@ -5,15 +5,17 @@ Adapter.expert`) in closed loop through the environment's adapter. Per tick it r
 end-effector position (the reset observation first, then after each step where the adapter
 says the hand is demonstrated to be: :meth:`~cvae_dmp.robot.adapters.Adapter.demonstrated`,
 the observed hand, or Meta-World's setpoint) and the gripper command in [0, 1] (1 closes)
-issued from it; the last sample keeps the last command. The expert goes on for
+issued from it; the last sample keeps the last command. Where the hand turns
+(:meth:`~cvae_dmp.robot.adapters.Adapter.turns`), also its heading about the vertical as
+observed (rad, unwrapped): pose paths ``(x, y, z, grip, heading)``. The expert goes on for
 :data:`LINGER` ticks after its first success, while the object comes to rest, so the last
 stroke learned from a demonstration does not end, and is not timed, at the moment the object
-crossed the success radius. The ``(x, y, z, grip)`` path is resampled in time to
-``n_steps`` samples (linear interpolation over the tick index). Failed episodes are
-skipped. Each demonstration keeps its context (:func:`context_sizes`): the positions of
-the adapter's anchor entries in the reset observation (``object``, ``goal``; Meta-World's
-``object2`` too), the events (each mover's motion onset, the first grip change) and
-``steps``, the number of ticks it took.
+crossed the success radius. The path is resampled in time to ``n_steps`` samples (linear
+interpolation over the tick index). Failed episodes are skipped. Each demonstration keeps
+its context (:func:`context_sizes`): the positions of the adapter's anchor entries in the
+reset observation (``object``, ``goal``; Meta-World's ``object2`` too; where the hand turns,
+the headings of ``object`` and ``goal``), the events (each mover's motion onset, the first
+grip change) and ``steps``, the number of ticks it took.
 """
 
 from __future__ import annotations
@@ -26,7 +28,7 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from cvae_dmp.data import Dataset, resample
-from cvae_dmp.robot.adapters import Adapter, environments, resolve
+from cvae_dmp.robot.adapters import HEADINGS, Adapter, environments, resolve
 from cvae_dmp.robot.adapters.base import commanded
 from cvae_dmp.robot.episodes import Players
 from cvae_dmp.robot.teacher import Policy
@@ -58,12 +60,15 @@ MOVED = 0.005
 REST_SPEED = 0.0005
 
 
-def context_sizes(adapter: Adapter) -> dict[str, int]:
+def context_sizes(adapter: Adapter, turns: bool = False) -> dict[str, int]:
     """The context entries a demonstration of ``adapter``'s family keeps, with their sizes:
-    each anchor entry at reset (3), ``<mover>_moves`` per mover and ``grip_changes`` (the
-    fractions of the episode at which they happen, 1 if never), and ``steps``."""
+    each anchor entry at reset (3), where the hand ``turns`` each of
+    :data:`~cvae_dmp.robot.adapters.HEADINGS` (1), ``<mover>_moves`` per mover and
+    ``grip_changes`` (the fractions of the episode at which they happen, 1 if never), and
+    ``steps``."""
     return {
         **{name: 3 for name in adapter.anchors},
+        **{name: 1 for name in HEADINGS if turns},
         **{f"{name}_moves": 1 for name in adapter.movers},
         "grip_changes": 1,
         "steps": 1,
@@ -127,19 +132,22 @@ def run_episode(
     env : gymnasium.Env
         Made by ``adapter.make(task)``.
     policy : Policy
-        A fresh policy: entries -> (end-effector target (3,), grip in [0, 1]).
+        A fresh policy: entries -> (end-effector target (3,), grip in [0, 1]), and where the
+        hand turns (:meth:`~cvae_dmp.robot.adapters.Adapter.turns`), its heading (rad).
     seed, index : int
     linger : int
         Ticks recorded after the first success, at least 0.
 
     Returns
     -------
-    path : ndarray, shape (T + 1, 4)
+    path : ndarray, shape (T + 1, 4) or (T + 1, 5)
         ``(x, y, z, grip)`` per tick: the end effector (observed at reset, then
         :meth:`~cvae_dmp.robot.adapters.Adapter.demonstrated`) and the grip
-        commanded from it (the last sample repeats the last command).
+        commanded from it (the last sample repeats the last command); where the hand turns,
+        also its heading observed after the tick (rad, unwrapped).
     context : dict of str to ndarray
-        :func:`context_sizes`: each anchor entry (3,) of the reset observation,
+        :func:`context_sizes`: each anchor entry (3,) of the reset observation (and where
+        the hand turns, each heading entry (1,)),
         ``<mover>_moves`` (1,) the fraction of the episode at which the mover started to
         move (the tick before :func:`motion_onset`; 1 if it never moved: the moment of the
         contact of a push or the lift of a grasp), ``grip_changes`` (1,) the fraction of the
@@ -156,17 +164,22 @@ def run_episode(
         raise ValueError(f"linger: expected >= 0, got {linger}")
     obs, info = adapter.reset(env, task, seed, index)
     entries = adapter.read(obs)
-    context = {name: entries[name] for name in adapter.anchors}
+    turns = adapter.turns(task)
+    context = {name: entries[name] for name in context_sizes(adapter, turns) if name in entries}
     positions, grips = [commanded(entries)], []
+    headings = [float(entries["ee_heading"][0])] if turns else []
     movers = {name: [entries[name]] for name in adapter.movers}
     limit = adapter.max_steps(task)
     since = 0 if adapter.success(info) else None  # ticks since the first success
     while len(grips) < limit and (since is None or since < linger):
-        target, grip = policy(entries)
+        command = policy(entries)
+        target, grip = command[0], command[1]
         grips.append(float(np.clip(grip, 0.0, 1.0)))
-        obs, _, terminated, truncated, info = env.step(adapter.action(entries, target, grip))
+        obs, _, terminated, truncated, info = env.step(adapter.action(entries, *command))
         before, entries = entries, adapter.read(obs)
         positions.append(adapter.demonstrated(before, target, entries))
+        if turns:
+            headings.append(float(entries["ee_heading"][0]))
         for name, track in movers.items():
             track.append(entries[name])
         if since is not None:
@@ -176,7 +189,7 @@ def run_episode(
         if truncated or (terminated and since is None):
             break
     grips.append(grips[-1] if grips else 0.0)
-    path = np.column_stack([np.array(positions), np.array(grips)])
+    path = np.column_stack([np.array(positions), np.array(grips), *[np.unwrap(headings)] * turns])
     ticks = len(positions) - 1
     for name, track in movers.items():
         onset = motion_onset(np.array(track))
@@ -229,7 +242,8 @@ def record(
     Returns
     -------
     Dataset
-        ``trajectories`` (B, n_steps, 4) of ``(x, y, z, grip)`` in metres and [0, 1],
+        ``trajectories`` (B, n_steps, 4) of ``(x, y, z, grip)`` in metres and [0, 1]
+        (where the hand turns, (B, n_steps, 5) with its heading in radians),
         one task named by the env's task (``"reach"``, ``"push"``, ``"pick_place"``),
         ``context`` of :func:`context_sizes` (B, k) each.
         B = ``per_task`` unless the tries ran out (then fewer, with a warning).
@@ -279,7 +293,7 @@ def record(
             f"recorded {len(paths)} of {wanted}",
             stacklevel=2,
         )
-    context = {name: np.stack([c[name] for c in contexts]) for name in context_sizes(adapter)}
+    context = {name: np.stack([c[name] for c in contexts]) for name in contexts[0]}
     return Dataset(np.stack(paths), np.zeros(len(paths), dtype=np.int64), (task,), context)
 
 
@@ -318,13 +332,20 @@ def record_many(
     Raises
     ------
     ValueError
-        For no env names, an unknown one, two of the same task, or as :func:`record`.
+        For no env names, an unknown one, two of the same task, envs where the hand turns
+        beside envs where it does not, or as :func:`record`.
     """
     if isinstance(env_names, str) or not env_names:
         raise ValueError(f"env_names: expected a non-empty sequence of names, got {env_names!r}")
     tasks = [resolve(name)[1] for name in env_names]
     if len(set(tasks)) != len(tasks):
         raise ValueError(f"env_names: {list(env_names)} repeat a task ({tasks})")
+    turning = [name for name in env_names if resolve(name)[0].turns(resolve(name)[1])]
+    if turning and len(turning) < len(env_names):
+        raise ValueError(
+            f"env_names: the hand turns in {turning} and not in the others of "
+            f"{list(env_names)}: pose and position demonstrations are recorded apart"
+        )
     if policy is not None:
         parts = [
             record(name, per_task, seed, n_steps, policy, progress, linger) for name in env_names

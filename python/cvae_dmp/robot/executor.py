@@ -1,5 +1,8 @@
 """The one executor: track a chain of planned ``(x, y, z, grip)`` strokes in closed loop.
 
+Pose strokes ``(x, y, z, grip, heading)`` are tracked alike, the DMP's heading sent as the
+hand's heading target (:mod:`cvae_dmp.robot.skills`).
+
 Each stroke becomes a DMP whose force reproduces it exactly (its inverse dynamics, in world
 axes). Every control tick the executor reads the observation, moves the DMP's goal to where
 the skill says the stroke ends in the scene as it is now (its anchor entry plus the learned
@@ -49,8 +52,9 @@ class Executor:
 
     Parameters
     ----------
-    strokes : sequence of ndarray, shape (L, 4)
-        The planned world strokes of the episode, in order (x, y, z in metres, grip).
+    strokes : sequence of ndarray, shape (L, 4) or (L, 5)
+        The planned world strokes of the episode, in order (x, y, z in metres, grip; and
+        the heading in radians for pose strokes).
     skill : Skill
         Where each stroke's goal lies in a scene, and the pace (ticks per stroke).
     scene : mapping of str to ndarray
@@ -99,10 +103,14 @@ class Executor:
             raise ValueError(f"strokes: {len(strokes)} strokes for the waypoints {list(ends)}")
         self.skill, self.ends = skill, ends
         self.frame = scene_frame(scene, skill.spec)
-        self.config = DMPConfig(n_dims=4, n_steps=strokes[0].shape[0], scaling="none")
+        n_steps, n_dims = strokes[0].shape
+        self.config = DMPConfig(n_dims, n_steps=n_steps, scaling="none")
         self.forces = [np.array(inverse_dynamics(s, self.config)) for s in strokes]
+        # the heading each stroke ends at, by which its goal picks among a period's headings
+        self.near = [float(s[-1, 4]) if skill.turns else None for s in strokes]
         self.offsets = [
-            s[-1] - skill.goal(j, scene, self.frame) for j, s in zip(ends, strokes, strict=True)
+            s[-1] - skill.goal(j, scene, self.frame, h)
+            for j, s, h in zip(ends, strokes, self.near, strict=True)
         ]
         self.lag, self.patience, self.workspace = float(lag), int(patience), workspace
         self.arrive, self.arrive_patience = float(arrive), int(arrive_patience)
@@ -114,7 +122,7 @@ class Executor:
         self.drift = float(drift)
         self._pushed: np.ndarray | None = None  # the followed object at the last tick
         self.stroke = 0
-        self.y, self.z = strokes[0][0].copy(), np.zeros(4)
+        self.y, self.z = strokes[0][0].copy(), np.zeros(n_dims)
         self.k, self.clock, self.waited, self.held = 0, 0.0, 0, 0
         self.path: list[np.ndarray] = []
 
@@ -142,9 +150,10 @@ class Executor:
     def _follow(self, entries: Entries, waypoint: int) -> None:
         """Turn and shift the DMP with the spec's frame, as it is in ``entries`` now.
 
-        The state ``y`` (4,) turns about the entry of ``waypoint`` (the DMP goal turns with
-        it: the skill's offset lies in the frame), the velocity ``z`` (4,), the forces
-        (L, 4) and the plan's goal offsets (4,) turn with it; the grip is left alone. Then
+        The state ``y`` (d,) turns about the entry of ``waypoint`` (the DMP goal turns with
+        it: the skill's offset lies in the frame), the velocity ``z`` (d,), the forces
+        (L, d) and the plan's goal offsets (d,) turn with it; the grip (and a heading,
+        anchored to its own entry) is left alone. Then
         ``y`` moves by :attr:`drift` times the object's (``axis[0]``) move across the line
         since the last tick of the stroke. Nothing changes unless the spec follows its axis.
         """
@@ -159,7 +168,7 @@ class Executor:
             self.z[:3] = turn @ self.z[:3]
             for force in self.forces:
                 force[:, :3] = force[:, :3] @ turn.T
-            self.offsets = [np.append(turn @ o[:3], o[3]) for o in self.offsets]
+            self.offsets = [np.append(turn @ o[:3], o[3:]) for o in self.offsets]
             self.frame = frame
         pushed = np.asarray(entries[spec.axis[0]], dtype=np.float64)
         if self._pushed is not None:
@@ -184,8 +193,11 @@ class Executor:
         """Whether every stroke has been played."""
         return self.stroke == len(self.forces) - 1 and self.k >= self.last
 
-    def __call__(self, entries: Entries) -> tuple[np.ndarray, float]:
-        """The end-effector target (3,) and grip command in [0, 1] (the DMP's) for this tick.
+    def __call__(
+        self, entries: Entries
+    ) -> tuple[np.ndarray, float] | tuple[np.ndarray, float, float]:
+        """The end-effector target (3,) and grip command in [0, 1] (the DMP's) for this tick;
+        for pose strokes also the hand's heading target (rad).
 
         Parameters
         ----------
@@ -196,12 +208,13 @@ class Executor:
         self.path.append(ee.copy())
         if self.k >= self.last and not self.done:
             if self._arriving(ee):
-                return self._reachable(self.y[:3]), float(np.clip(self.y[3], 0.0, 1.0))
+                return self._command(self.y)
             self.stroke, self.k, self.clock, self._pushed = self.stroke + 1, 0, 0.0, None
-            self.z = np.zeros(4)
+            self.z = np.zeros_like(self.z)
         waypoint = self.ends[self.stroke]
         self._follow(entries, waypoint)
-        goal = self.skill.goal(waypoint, entries, self.frame) + self.offsets[self.stroke]
+        near = self.near[self.stroke]
+        goal = self.skill.goal(waypoint, entries, self.frame, near) + self.offsets[self.stroke]
         goal[:3] = self._reachable(goal[:3])
         gap = np.linalg.norm(commanded(entries) - self._reachable(self.y[:3]))
         lagging = gap > self.lag and self.waited < self.patience
@@ -215,5 +228,12 @@ class Executor:
                     self.y, self.z, self.k, self.forces[self.stroke], goal, self.config, advance
                 )
                 self.k = int(k)
-        target = goal if self.done else self.y
-        return self._reachable(target[:3]), float(np.clip(target[3], 0.0, 1.0))
+        return self._command(goal if self.done else self.y)
+
+    def _command(
+        self, target: np.ndarray
+    ) -> tuple[np.ndarray, float] | tuple[np.ndarray, float, float]:
+        """A DMP state ``target`` (d,) as a command: the reachable position, the grip clipped
+        to [0, 1], and for pose strokes the heading."""
+        command = self._reachable(target[:3]), float(np.clip(target[3], 0.0, 1.0))
+        return (*command, float(target[4])) if self.skill.turns else command

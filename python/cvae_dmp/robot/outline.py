@@ -28,6 +28,12 @@ A waypoint is where the demonstrations agree:
 - **Follow**: a stroke follows its axis where the axis's first entry is an object that
   starts to move with the hand open (the grip at its onset and at the end of the next
   stroke below one half): a push, not a carry.
+- **Headings** (pose demonstrations, where the hand turns): for each waypoint, the heading
+  entry (:data:`~cvae_dmp.robot.adapters.HEADINGS`, or :data:`~cvae_dmp.robot.tasks.WORLD`
+  for a fixed heading) to which the hand's heading there keeps an offset
+  (:func:`~cvae_dmp.robot.skills.fit_heading`): of those whose offsets agree within
+  :data:`~cvae_dmp.robot.skills.HEADING_SPREAD`, the one that needs the least symmetry,
+  then the least spread (ties to the first); where none agrees, the least spread.
 
 :func:`infer_specs` finds the outline of every task of a data set of demonstrations;
 :func:`spec_of` finds the same spec again in the strokes cut by it (their ``cut`` context
@@ -40,12 +46,23 @@ from __future__ import annotations
 
 import warnings
 from collections.abc import Sequence
+from dataclasses import replace
 
 import numpy as np
 
 from cvae_dmp.data import Dataset
-from cvae_dmp.robot.skills import _check_context, scene_frame, split_strokes, world_strokes
-from cvae_dmp.robot.tasks import TaskSpec, Waypoint
+from cvae_dmp.robot.adapters.base import HEADINGS
+from cvae_dmp.robot.skills import (
+    HEADING_SPREAD,
+    _check_context,
+    _check_dims,
+    anchor_heading,
+    fit_heading,
+    scene_frame,
+    split_strokes,
+    world_strokes,
+)
+from cvae_dmp.robot.tasks import WORLD, TaskSpec, Waypoint
 
 __all__ = [
     "ANCHORS",
@@ -143,7 +160,7 @@ def infer_specs(demos: Dataset) -> dict[str, TaskSpec]:
     Parameters
     ----------
     demos : Dataset
-        Recorded demonstrations ``(B, L, 4)`` with the context of
+        Recorded demonstrations ``(B, L, 4)`` (pose paths ``(B, L, 5)``) with the context of
         :func:`cvae_dmp.robot.demos.record`.
 
     Returns
@@ -154,14 +171,11 @@ def infer_specs(demos: Dataset) -> dict[str, TaskSpec]:
     Raises
     ------
     ValueError
-        For demonstrations that are not 4-D or lack the recorder's context (naming the task
-        and what is missing), or a task in none of whose demonstrations the events happen in
-        their order.
+        For demonstrations that are neither 4-D nor 5-D or lack the recorder's context
+        (naming the task and what is missing), or a task in none of whose demonstrations the
+        events happen in their order.
     """
-    if demos.n_dims != 4:
-        raise ValueError(
-            f"demonstrations: expected (x, y, z, grip) trajectories, got d = {demos.n_dims}"
-        )
+    _check_dims(demos.n_dims)
     outlines = {task: _outline(task, find_events(demos, task)) for task in demos.task_names}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # split_strokes warns again where it cuts for real
@@ -278,4 +292,19 @@ def _geometry(strokes: Dataset, outline: TaskSpec) -> TaskSpec:
             if waypoint.event == "moves" and waypoint.of == axis[0]:
                 open_at = np.median(ends[j][:, 3]) < 0.5 and np.median(ends[j + 1][:, 3]) < 0.5
                 follow = follow or bool(open_at)
+    if strokes.n_dims == 5:
+        context = {name: strokes.context[name][rows[0]][order[0]] for name in strokes.context}
+        waypoints = tuple(
+            replace(w, heading=_heading_anchor(end[:, 4], context))
+            for w, end in zip(waypoints, ends, strict=True)
+        )
     return TaskSpec(outline.task, waypoints, axis, follow)
+
+
+def _heading_anchor(headings: np.ndarray, context: dict[str, np.ndarray]) -> str:
+    """The heading anchor (see the module) of a waypoint where the hand's heading is
+    ``headings`` (n,) in demonstrations of ``context`` ((n, k) each)."""
+    names = [*(name for name in HEADINGS if name in context), WORLD]
+    fits = [fit_heading(headings - anchor_heading(name, context)) for name in names]
+    rank = [(spread > HEADING_SPREAD, -period, spread) for _, period, spread in fits]
+    return names[min(range(len(names)), key=rank.__getitem__)]

@@ -64,6 +64,7 @@ __all__ = [
     "FAMILY_ENVS",
     "OBSTACLE_METHODS",
     "SKILL_TRAINING",
+    "TURNING_METHODS",
     "family_of",
     "fit_skills",
     "methods_of",
@@ -91,15 +92,21 @@ ALL_METHODS = (
 #: The rows of an obstacle scene besides :data:`ALL_METHODS` (in a scene without an obstacle
 #: they plan as ``model`` and ``straight-line-waypoints``).
 OBSTACLE_METHODS = ("model-unaware", "straight-line-via")
+#: The rows of a task whose hand turns besides :data:`ALL_METHODS`: the model's strokes with
+#: the heading held fixed (:func:`~cvae_dmp.robot.skills.plan_strokes`).
+TURNING_METHODS = ("model-fixed-heading",)
 #: Demonstrations are recorded on seeds from here on; evaluated seeds must lie below.
 DEMO_SEED = 100_000
 #: The environments whose tasks one model learns together, by family: ours, panda-gym's,
-#: Meta-World's MT10 and MT50, and ``"wall"``, our pick-and-place over a wall, learned apart
+#: Meta-World's MT10 and MT50, ``"wall"``, our pick-and-place over a wall, learned apart
 #: (in the table model, reach fell from 400 to 395-398 of 400 tuning seeds, model seeds
-#: 0 / 1 / 2). An env name belongs to the first family that has it.
+#: 0 / 1 / 2), and ``"rotate"``, our pick-and-place with a turn, whose pose strokes
+#: ``(x, y, z, grip, heading)`` have a dimension more. An env name belongs to the first
+#: family that has it.
 FAMILY_ENVS = {
     "table": ("reach", "push", "pick_place"),
     "wall": ("pick_place_wall",),
+    "rotate": ("pick_place_rotate",),
     "panda": ("panda-reach", "panda-push", "panda-pick-place"),
     "mt10": MT10_TASKS,
     "mt50": MT50_TASKS,
@@ -150,7 +157,7 @@ def train_skills(
 
     Parameters
     ----------
-    family : {"table", "wall", "panda", "mt10", "mt50"}
+    family : {"table", "wall", "rotate", "panda", "mt10", "mt50"}
     per_task : int
         Demonstrations per task.
     seed : int
@@ -177,8 +184,8 @@ def train_skills(
     Returns
     -------
     CVAEDMP
-        :func:`fit_skills` on ``split_strokes(demos, specs)``, 4-D; the strokes are kept in
-        it.
+        :func:`fit_skills` on ``split_strokes(demos, specs)``, 4-D (5-D pose strokes where
+        the hand turns); the strokes are kept in it.
     """
     fit = {"model_seed": model_seed, "scaling": scaling, "context": context}
     return timed_training(family, per_task, seed, progress, specs, workers, **fit)[0]
@@ -238,7 +245,8 @@ def fit_skills(
     Parameters
     ----------
     strokes : Dataset
-        Trajectories (B, L, 4), a task per stroke, with their context.
+        Trajectories (B, L, 4) (pose strokes (B, L, 5)), a task per stroke, with their
+        context.
     scaling : str
         The DMP frame: the family's, :func:`skill_scaling`.
     model_seed, progress, context
@@ -252,7 +260,7 @@ def fit_skills(
         Trained with :data:`SKILL_TRAINING` (:func:`skill_steps` Adam steps), the strokes
         kept in it.
     """
-    dmp = DMPConfig(n_dims=4, n_steps=strokes.n_steps, scaling=scaling)
+    dmp = DMPConfig(strokes.n_dims, n_steps=strokes.n_steps, scaling=scaling)
     steps = skill_steps(len(strokes.task_names))
     config = ModelConfig(
         seed=model_seed,
@@ -265,11 +273,12 @@ def fit_skills(
 
 
 def methods_of(env: str) -> tuple[str, ...]:
-    """Every method worth running on ``env`` (``--method all``): :data:`ALL_METHODS`, and
+    """Every method worth running on ``env`` (``--method all``): :data:`ALL_METHODS`,
     :data:`OBSTACLE_METHODS` where the env is a variant its skill's demonstrations never show
-    (an obstacle scene)."""
+    (an obstacle scene), and :data:`TURNING_METHODS` where the hand turns."""
     adapter, task = resolve(env)
-    return ALL_METHODS + (OBSTACLE_METHODS if adapter.skill_task(task) != task else ())
+    obstacle = OBSTACLE_METHODS if adapter.skill_task(task) != task else ()
+    return ALL_METHODS + obstacle + (TURNING_METHODS if adapter.turns(task) else ())
 
 
 def family_of(env: str) -> str:
@@ -304,7 +313,7 @@ def run_methods(
     env, episodes, seed, progress, specs, workers
         As for :func:`run_episodes`.
     methods : sequence of str
-        Of :data:`ALL_METHODS` and :data:`OBSTACLE_METHODS`.
+        Of :data:`ALL_METHODS`, :data:`OBSTACLE_METHODS` and :data:`TURNING_METHODS`.
     model : CVAEDMP, optional
         Trained once (:func:`train_skills` with ``model_seed``, ``context`` and ``specs``)
         when needed and not given.
@@ -575,7 +584,7 @@ def run_episodes(
         default). Every method but ``scripted`` needs it: its demonstrations give the
         waypoints, grips and pace.
     method : str
-        One of :data:`ALL_METHODS` and :data:`OBSTACLE_METHODS`.
+        One of :data:`ALL_METHODS`, :data:`OBSTACLE_METHODS` and :data:`TURNING_METHODS`.
     render_dir : str or Path, optional
         Write ``paths.png``, the executed end-effector paths, and ``<method>.gif``, the
         camera frames of the first episode, there.
@@ -622,7 +631,7 @@ def _check_run(
     """Raise ValueError for bad methods, counts or seeds, before any long work; build and
     close an environment of the family (a missing package, Meta-World or panda-gym, fails
     in one line), and check that its frames can be rendered where asked for."""
-    known = (*ALL_METHODS, *OBSTACLE_METHODS)
+    known = (*ALL_METHODS, *OBSTACLE_METHODS, *TURNING_METHODS)
     unknown = [m for m in methods if m not in known]
     if unknown or not methods:
         raise ValueError(f"methods: expected some of {list(known)}, got {list(methods)}")

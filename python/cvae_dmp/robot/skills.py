@@ -15,6 +15,17 @@ fast the hand moves in it at most. The strokes themselves are kept in the same f
 about the vertical by their scene's :func:`scene_frame`, their ``heading`` in the context;
 :func:`world_strokes` turns them back), so a model learns a push's shape along the push,
 whatever its direction in the world, and plans are turned into each new scene's frame.
+
+Where the hand turns about the vertical, the strokes are **pose strokes** ``(x, y, z, grip,
+heading)``: the heading (rad) runs on the position system as a dimension of its own, which
+for a hand that turns about the vertical alone is the log-space orientation DMP exactly
+(:mod:`cvae_dmp.orientation`: the rotation vector from the goal is the heading's difference
+from the goal's, about the vertical). The frame turns the heading with the positions, and
+each waypoint's heading is its heading entry's (:attr:`~cvae_dmp.robot.tasks.Waypoint.heading`)
+plus an offset learned modulo the symmetry the demonstrations show (:func:`fit_heading`: a
+block set down at its goal's heading or half a turn from it), the nearest the hand's
+heading within the headings the demonstrations reached.
+
 :func:`plan_strokes` turns a batch of scenes into the chain of world strokes, by one method
 of the ablation:
 
@@ -26,6 +37,9 @@ of the ablation:
     constraint beyond via-points.
 ``model-unaware``
     The model's strokes without that fine-tune (the obstacle ignored).
+``model-fixed-heading``
+    Where the hand turns: the model's strokes with the heading held at the hand's at the
+    start (the orientation ablation).
 ``straight-line-via``
     Straight lines through the points the fine-tune moved each stroke to (the tuned stroke
     where the untuned one ran deepest into the box): the fine-tune's via-points without its
@@ -55,13 +69,16 @@ from cvae_dmp.data import Dataset
 from cvae_dmp.dynamics import DMPConfig, box_penetration, fit_weights, forcing, rollout
 from cvae_dmp.errors import DataError
 from cvae_dmp.model import CVAEDMP, Box, Trajectories
-from cvae_dmp.robot.tasks import TaskSpec
+from cvae_dmp.robot.tasks import WORLD, TaskSpec
 
 __all__ = [
     "AVOID_CLEARANCE",
+    "HEADING_SPREAD",
     "METHODS",
+    "SYMMETRIES",
     "Plan",
     "Skill",
+    "fit_heading",
     "obstacle_boxes",
     "plan_strokes",
     "scene_frame",
@@ -74,6 +91,7 @@ __all__ = [
 METHODS = (
     "model",
     "model-unaware",
+    "model-fixed-heading",
     "straight-line-via",
     "single-demo",
     "zero-force",
@@ -83,7 +101,7 @@ METHODS = (
 )
 
 #: The methods whose strokes come from the model.
-_MODEL_METHODS = ("model", "model-unaware", "straight-line-via")
+_MODEL_METHODS = ("model", "model-unaware", "model-fixed-heading", "straight-line-via")
 
 Entries = Mapping[str, np.ndarray]
 
@@ -94,6 +112,46 @@ AVOID_CLEARANCE = 0.04
 #: stands on it: no stroke can pass under it, so its box reaches :data:`_UNDERGROUND` below.
 _ON_TABLE = 0.01
 _UNDERGROUND = 1.0
+#: The orders of symmetry about the vertical that a waypoint's heading offsets may show: they
+#: agree modulo a whole turn divided by the order (a block that looks the same half a turn
+#: on: order 2).
+SYMMETRIES = (1, 2, 4)
+#: (rad) Heading offsets agree modulo a period where their circular spread about their mean
+#: is at most this (about 6 degrees).
+HEADING_SPREAD = 0.1
+
+
+def fit_heading(offsets: np.ndarray) -> tuple[float, float, float]:
+    """A waypoint's heading offset, learned modulo the symmetry its demonstrations show.
+
+    Parameters
+    ----------
+    offsets : array, shape (n,)
+        The hand's heading at the waypoint less its anchor's, per demonstration (rad).
+
+    Returns
+    -------
+    offset : float
+        The offsets' circular mean modulo ``period``, in ``[-period / 2, period / 2]``.
+    period : float
+        ``2 pi / order`` for the lowest order of :data:`SYMMETRIES` modulo whose period the
+        offsets spread by at most :data:`HEADING_SPREAD`; ``2 pi`` where none does.
+    spread : float
+        The offsets' circular standard deviation modulo ``period`` (rad).
+    """
+    offsets = np.asarray(offsets, dtype=np.float64)
+    fits = []
+    for order in SYMMETRIES:
+        mean = np.mean(np.exp(1j * order * offsets))
+        spread = float(np.sqrt(-2.0 * np.log(max(abs(mean), 1e-300)))) / order
+        fits.append((float(np.angle(mean)) / order, 2.0 * np.pi / order, spread))
+    return next((fit for fit in fits if fit[2] <= HEADING_SPREAD), fits[0])
+
+
+def anchor_heading(name: str, entries: Entries) -> np.ndarray:
+    """The heading (rad) of a waypoint's heading anchor: the entry's (its first value, so a
+    context of shape (n, 1) gives (n,)), or 0 for :data:`~cvae_dmp.robot.tasks.WORLD`."""
+    return np.zeros(()) if name == WORLD else np.asarray(entries[name], dtype=np.float64)[..., 0]
 
 
 def obstacle_boxes(entries: Entries) -> list[Box]:
@@ -153,15 +211,19 @@ def _heading(frame: np.ndarray) -> float:
 
 
 def _turned(y: np.ndarray, frames: np.ndarray) -> np.ndarray:
-    """Positions ``y`` (n, ..., d >= 3) turned by ``frames`` (n, 3, 3) (a copy; the grip and
-    any dimension past the third are left alone)."""
+    """Positions ``y`` (n, ..., d >= 3) turned by ``frames`` (n, 3, 3) about the vertical, and
+    a heading (the fifth dimension, where there is one) turned with them (a copy; the grip
+    is left alone)."""
     out = np.array(y, dtype=np.float64)
     out[..., :3] = np.einsum("nij,n...j->n...i", frames, out[..., :3])
+    if out.shape[-1] == 5:
+        angle = np.arctan2(frames[:, 1, 0], frames[:, 0, 0])
+        out[..., 4] += angle.reshape(-1, *(1,) * (out.ndim - 2))
     return out
 
 
 def world_strokes(strokes: Dataset) -> np.ndarray:
-    """The strokes of :func:`split_strokes` in world axes, ``(S, L, 4)``: turned back from
+    """The strokes of :func:`split_strokes` in world axes, ``(S, L, d)``: turned back from
     their spec's frame by their ``heading`` context (as they are without one)."""
     if "heading" not in strokes.context:
         return strokes.trajectories
@@ -170,13 +232,22 @@ def world_strokes(strokes: Dataset) -> np.ndarray:
 
 
 def top_speed(strokes: np.ndarray) -> np.ndarray:
-    """The largest hand move of each stroke ``(n, L, 4)`` over its whole run, (n,).
+    """The largest hand move of each stroke ``(n, L, d)`` over its whole run, (n,).
 
     The longest step between samples times ``L - 1``: the top speed in metres per control
     tick of a stroke played in one tick (divide by its ticks).
     """
     steps = np.linalg.norm(np.diff(strokes[..., :3], axis=-2), axis=-1)
     return steps.max(-1) * (strokes.shape[-2] - 1)
+
+
+def _check_dims(n_dims: int) -> None:
+    """Raise ValueError unless ``n_dims`` is that of position (4) or pose (5) paths."""
+    if n_dims not in (4, 5):
+        raise ValueError(
+            "demonstrations: expected (x, y, z, grip) or (x, y, z, grip, heading) "
+            f"trajectories, got d = {n_dims}"
+        )
 
 
 def _needed_context(spec: TaskSpec) -> tuple[str, ...]:
@@ -206,7 +277,8 @@ def split_strokes(demos: Dataset, specs: Mapping[str, TaskSpec]) -> Dataset:
     Parameters
     ----------
     demos : Dataset
-        Recorded demonstrations ``(B, L, 4)`` with the context their specs need: the
+        Recorded demonstrations ``(B, L, 4)`` (or pose paths ``(B, L, 5)``, their heading
+        last) with the context their specs need: the
         entries (B, 3), the event times (B, 1) of the waypoints (``<entry>_moves``,
         ``grip_changes``: fractions of the episode), ``steps`` (B, 1).
     specs : mapping of str to TaskSpec
@@ -217,7 +289,7 @@ def split_strokes(demos: Dataset, specs: Mapping[str, TaskSpec]) -> Dataset:
     Returns
     -------
     Dataset
-        Strokes ``(S, L, 4)`` in their spec's frame (turned about the vertical by the
+        Strokes ``(S, L, d)`` in their spec's frame (turned about the vertical by the
         demonstration's :func:`scene_frame`, about the world's origin; world axes for a spec
         without an axis), tasks ``spec.stroke_names()`` in task order, and the context of
         their demonstration plus ``ticks`` (S, 1), the stroke's length in control ticks,
@@ -228,14 +300,12 @@ def split_strokes(demos: Dataset, specs: Mapping[str, TaskSpec]) -> Dataset:
     Raises
     ------
     ValueError
-        For a task without a spec, a demonstration that is not 4-D, a missing context entry,
+        For a task without a spec, a demonstration that is neither 4-D nor 5-D, a missing
+        context entry,
         or a task none of whose demonstrations has its events in the order of the spec
         (demonstrations out of order are left out with a warning).
     """
-    if demos.n_dims != 4:
-        raise ValueError(
-            f"demonstrations: expected (x, y, z, grip) trajectories, got d = {demos.n_dims}"
-        )
+    _check_dims(demos.n_dims)
     last = demos.n_steps - 1
     strokes, labels, names, context = [], [], [], {name: [] for name in demos.context}
     context.update(ticks=[], demo=[], cut=[], heading=[])
@@ -305,9 +375,9 @@ class Skill:
     speeds : ndarray, shape (S,)
         The median over the demonstrations of each stroke's top speed (m per control
         tick): the executor slows a stroke that would move faster than that.
-    demos : ndarray, shape (S, n_demos, L, 4)
+    demos : ndarray, shape (S, n_demos, L, d)
         The demonstrated strokes in their scene's spec frame (as :func:`split_strokes` keeps
-        them), for the nearest-demo baseline.
+        them), for the nearest-demo baseline; d = 5 for pose strokes.
     scenes : ndarray, shape (n_demos, 3 S)
         Each demonstration's anchor entries relative to its start.
     framed : bool
@@ -315,6 +385,15 @@ class Skill:
         spec's frame, as :func:`split_strokes` keeps them (their ``heading`` context); False
         for strokes of an older version, in world axes, which are then planned in world
         axes.
+    headings : ndarray, shape (S,), or None
+        Pose strokes: the hand's heading at the end of each stroke less its waypoint's
+        heading anchor (rad, :func:`fit_heading`); None where the hand does not turn.
+    periods : ndarray, shape (S,), or None
+        The period modulo which each of ``headings`` holds (rad: ``2 pi``, or less where the
+        demonstrations show a symmetry).
+    heading_range : ndarray, shape (2,), or None
+        The lowest and highest heading of the hand in the demonstrations (rad): planned
+        headings stay within it where a period allows.
     """
 
     spec: TaskSpec
@@ -326,6 +405,9 @@ class Skill:
     demos: np.ndarray
     scenes: np.ndarray
     framed: bool = True
+    headings: np.ndarray | None = None
+    periods: np.ndarray | None = None
+    heading_range: np.ndarray | None = None
 
     @classmethod
     def learn(cls, strokes: Dataset, spec: TaskSpec) -> Skill:
@@ -334,14 +416,24 @@ class Skill:
         Raises
         ------
         ValueError
-            If the data set lacks a stroke of the task or a context entry (naming it).
+            If the data set lacks a stroke of the task or a context entry (naming it), or
+            where the strokes turn the hand and the spec names no headings (or the reverse).
         DataError
-            If its strokes are not ``(x, y, z, grip)`` trajectories (d = 4).
+            If its strokes are neither ``(x, y, z, grip)`` nor ``(x, y, z, grip, heading)``
+            trajectories (d = 4 or 5).
         """
-        if strokes.n_dims != 4:
+        if strokes.n_dims not in (4, 5):
             raise DataError(
-                f"model: the strokes of task {spec.task!r} must be (x, y, z, grip) "
-                f"trajectories, got d = {strokes.n_dims} (train it on `cvae-dmp demos` output)"
+                f"model: the strokes of task {spec.task!r} must be (x, y, z, grip) or "
+                f"(x, y, z, grip, heading) trajectories, got d = {strokes.n_dims} (train it "
+                "on `cvae-dmp demos` output)"
+            )
+        turns = strokes.n_dims == 5
+        if turns != spec.turns:
+            kind = "pose strokes (x, y, z, grip, heading)" if turns else "position strokes"
+            raise ValueError(
+                f"model: its strokes of task {spec.task!r} are {kind}, and the spec "
+                f"{'names no' if turns else 'names'} headings ({spec.describe()})"
             )
         names = spec.stroke_names()
         missing = [name for name in names if name not in strokes.task_names]
@@ -352,6 +444,7 @@ class Skill:
             )
         _check_context(strokes, (*spec.entries, "ticks", "demo"), spec.task)
         offsets, grips, ticks, speeds, demos, anchors, starts = [], [], [], [], [], [], []
+        headings, periods = [], []
         world = world_strokes(strokes)
         for name, waypoint in zip(names, spec.waypoints, strict=True):
             anchor = waypoint.entry
@@ -370,9 +463,15 @@ class Skill:
             demos.append(strokes.trajectories[rows])
             anchors.append(entries[anchor])
             starts.append(y[:, 0])
+            if turns:
+                turned = y[:, -1, 4] - anchor_heading(waypoint.heading, entries)
+                offset, period, _ = fit_heading(turned)
+                headings.append(offset)
+                periods.append(period)
         if len({len(y) for y in demos}) != 1:
             raise ValueError(f"strokes of task {spec.task!r} come from different demonstrations")
         start = starts[0]
+        reached = world[np.isin(strokes.labels, [strokes.task_index(n) for n in names]), :, 4:]
         return cls(
             spec,
             names,
@@ -383,12 +482,48 @@ class Skill:
             np.stack(demos),
             np.hstack([a - start[:, :3] for a in anchors]),
             "heading" in strokes.context,
+            np.array(headings) if turns else None,
+            np.array(periods) if turns else None,
+            np.array([reached.min(), reached.max()]) if turns else None,
         )
 
-    def goal(self, stroke: int, entries: Entries, frame: np.ndarray) -> np.ndarray:
-        """The goal ``(4,)`` of a stroke in a scene whose spec frame is ``frame`` (3, 3)."""
-        anchor = entries[self.spec.waypoints[stroke].entry]
-        return np.append(anchor + frame @ self.offsets[stroke], self.grips[stroke + 1])
+    @property
+    def turns(self) -> bool:
+        """Whether the hand turns: pose strokes ``(x, y, z, grip, heading)``."""
+        return self.headings is not None
+
+    def start(self, entries: Entries) -> np.ndarray:
+        """Where the first stroke starts in a scene: ``(x, y, z, grip)`` of the hand and the
+        first grip (and its heading, ``entries["ee_heading"]``, for pose strokes)."""
+        start = np.append(entries["ee"], self.grips[0])
+        return np.append(start, entries["ee_heading"][0]) if self.turns else start
+
+    def goal(
+        self, stroke: int, entries: Entries, frame: np.ndarray, near: float | None = None
+    ) -> np.ndarray:
+        """The goal ``(4,)`` of a stroke in a scene whose spec frame is ``frame`` (3, 3); for
+        pose strokes ``(5,)``, its heading the anchor's plus the offset modulo the stroke's
+        period, the one nearest the heading ``near`` (rad) among those within
+        :attr:`heading_range` (the nearest to the range where none lies in it; the offset's
+        own where ``near`` is None)."""
+        waypoint = self.spec.waypoints[stroke]
+        anchor = entries[waypoint.entry]
+        goal = np.append(anchor + frame @ self.offsets[stroke], self.grips[stroke + 1])
+        if not self.turns:
+            return goal
+        heading = float(anchor_heading(waypoint.heading, entries)) + self.headings[stroke]
+        if near is not None:
+            heading = self._nearest(heading, self.periods[stroke], near)
+        return np.append(goal, heading)
+
+    def _nearest(self, heading: float, period: float, near: float) -> float:
+        """Of the headings ``heading + k period``, the one :meth:`goal` picks for ``near``."""
+        low, high = self.heading_range
+        base = heading + period * np.round((near - heading) / period)
+        candidates = base + period * np.arange(-4, 5)
+        outside = np.maximum(low - candidates, 0.0) + np.maximum(candidates - high, 0.0)
+        best = np.lexsort((np.abs(candidates - near), outside))[0]
+        return float(candidates[best])
 
     def nearest_demo(self, entries: Entries) -> int:
         """Index of the demonstration whose anchors (relative to its start) are nearest."""
@@ -402,9 +537,9 @@ class Plan:
 
     Attributes
     ----------
-    strokes : tuple of ndarray, shape (n, L, 4)
+    strokes : tuple of ndarray, shape (n, L, d)
         In order; stroke ``j`` of a scene starts where stroke ``j - 1`` ends (the first at
-        the end effector).
+        the end effector); d = 5 for pose strokes.
     ends : tuple of int
         The waypoint (index into the skill's strokes) each stroke ends at.
     clear : ndarray of bool, shape (n,), or None
@@ -418,7 +553,7 @@ class Plan:
     clear: np.ndarray | None = None
 
     def episode(self, index: int) -> list[np.ndarray]:
-        """The strokes ``(L, 4)`` of one episode."""
+        """The strokes ``(L, d)`` of one episode."""
         return [stroke[index] for stroke in self.strokes]
 
 
@@ -436,7 +571,7 @@ def plan_strokes(
         The observation entries of each episode at reset.
     model : CVAEDMP, optional
         Needed for ``"model"``: trained on the skill's strokes (its DMP is used by the other
-        methods too, ``"upright"`` 4-D by default).
+        methods too, ``"upright"`` by default).
 
     Returns
     -------
@@ -448,10 +583,22 @@ def plan_strokes(
     Raises
     ------
     ValueError
-        For an unknown method, or ``"model"`` without a model of the skill's strokes.
+        For an unknown method, ``"model"`` without a model of the skill's strokes, pose
+        strokes in scenes whose hand does not turn (no ``ee_heading``), or
+        ``"model-fixed-heading"`` for a skill whose hand does not turn.
     """
     if method not in METHODS:
         raise ValueError(f"method: expected one of {list(METHODS)}, got {method!r}")
+    if skill.turns and "ee_heading" not in scenes[0]:
+        raise ValueError(
+            f"model: the skill of task {skill.spec.task!r} turns the hand (pose strokes), and "
+            "the scenes have no hand heading (`ee_heading`): their hand does not turn"
+        )
+    if method == "model-fixed-heading" and not skill.turns:
+        raise ValueError(
+            f"method: {method!r} holds a heading, and the hand of task {skill.spec.task!r} "
+            "does not turn"
+        )
     if method in _MODEL_METHODS and (
         model is None or not set(skill.names) <= set(model.task_names)
     ):
@@ -468,25 +615,28 @@ def plan_strokes(
                 f"(they have {sorted(scenes[0])})"
             )
         context = {name: np.stack([e[name] for e in scenes]) for name in model.config.context}
-    n_steps = skill.demos.shape[2]
-    dmp = DMPConfig(n_dims=4, n_steps=n_steps, scaling="upright") if model is None else model.dmp
+    n_steps, n_dims = skill.demos.shape[2:]
+    dmp = DMPConfig(n_dims, n_steps=n_steps, scaling="upright") if model is None else model.dmp
     frames = [scene_frame(entries, skill.spec) for entries in scenes]
     # (n, 3, 3): the frame the strokes are made in (the spec's) into the world
     turn = np.stack(frames) if skill.framed else np.tile(np.eye(3), (len(scenes), 1, 1))
     back = turn.transpose(0, 2, 1)
-    start = np.stack([np.append(e["ee"], skill.grips[0]) for e in scenes])
+    start = np.stack([skill.start(e) for e in scenes])
     nearest = [skill.nearest_demo(e) for e in scenes]
     last = len(skill.names) - 1
     ends = (last,) if method in ("zero-force", "straight-line") else tuple(range(last + 1))
     shape = method.removesuffix("-waypoints")
     strokes, generated = [], []
     for stroke in ends:
-        goal = np.stack([skill.goal(stroke, e, f) for e, f in zip(scenes, frames, strict=True)])
+        near = list(start[:, 4]) if skill.turns else [None] * len(scenes)
+        goal = np.stack(
+            [skill.goal(stroke, e, f, h) for e, f, h in zip(scenes, frames, near, strict=True)]
+        )
         if shape == "straight-line":
             t = np.linspace(0.0, 1.0, n_steps)[None, :, None]
             y = start[:, None] + t * (goal - start)[:, None]
         elif shape == "zero-force":
-            y = rollout(np.zeros((len(scenes), n_steps, 4)), start, goal, dmp)
+            y = rollout(np.zeros((len(scenes), n_steps, n_dims)), start, goal, dmp)
         else:  # the demo's or the model's shape, made in the spec's frame
             y0, g = _turned(start, back), _turned(goal, back)
             if shape == "single-demo":
@@ -500,9 +650,12 @@ def plan_strokes(
         strokes.append(y)
         start = y[:, -1]
     clear = None
-    if method in ("model", "straight-line-via"):
+    if method in ("model", "model-fixed-heading", "straight-line-via"):
         tuned, clear = _avoiding(model, generated, scenes, back, method)
         strokes = [_turned(y, turn) for y in tuned]
+    if method == "model-fixed-heading":
+        for y in strokes:
+            y[..., 4] = strokes[0][:, :1, 4]
     return Plan(tuple(strokes), ends, clear)
 
 

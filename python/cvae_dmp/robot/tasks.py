@@ -5,9 +5,12 @@ and events of the demonstrations. The motion is a chain of strokes, each ending 
 :class:`Waypoint`: near an entry, at an event of the demonstrations (the moment an object
 starts to move, as at the contact of a push or the lift of a grasp; the moment the gripper
 command first changes; the end of the episode). Two entries may orient the waypoints by their
-horizontal direction. Where exactly each stroke ends relative to its entry, with which grip,
-and how long it takes, is learned from the demonstrations (:mod:`cvae_dmp.robot.skills`):
-no offsets, heights, phases or thresholds are written here.
+horizontal direction. Where the hand turns about the vertical (pose strokes), each waypoint
+also names the heading entry the hand's heading is anchored to there (the object's, the
+goal's, or ``"world"``: a fixed heading). Where exactly each stroke ends relative to its
+entries, with which grip, and how long it takes, is learned from the demonstrations
+(:mod:`cvae_dmp.robot.skills`): no offsets, heights, headings, phases or thresholds are
+written here.
 
 Specs are found in the demonstrations (:mod:`cvae_dmp.robot.outline`); the hand-written
 ones of :data:`SPECS` are references that the inferred outlines are tested and measured
@@ -19,11 +22,13 @@ from __future__ import annotations
 from collections.abc import Iterable
 from dataclasses import dataclass, replace
 
-__all__ = ["EVENTS", "SPECS", "TaskSpec", "Waypoint", "spec_for"]
+__all__ = ["EVENTS", "SPECS", "WORLD", "TaskSpec", "Waypoint", "spec_for"]
 
 #: The events that end a stroke, and the context entry of the demonstrations that times them
 #: (``{entry}`` is the waypoint's entry).
 EVENTS: dict[str, str | None] = {"moves": "{entry}_moves", "grip": "grip_changes", "end": None}
+#: The heading anchor of a waypoint whose heading is fixed in the world (no entry's).
+WORLD = "world"
 
 
 @dataclass(frozen=True)
@@ -40,13 +45,21 @@ class Waypoint:
     of : str or None
         For ``"moves"``, the object whose motion times it (``entry`` when not given); None
         for the other events.
+    heading : str or None
+        Where the hand turns about the vertical: the heading entry (``"object_heading"``,
+        ``"goal_heading"``) its heading at the waypoint is anchored to (plus an offset
+        learned from the demos), or :data:`WORLD` for a fixed heading; None where the task
+        does not turn the hand.
     """
 
     entry: str
     event: str = "end"
     of: str | None = None
+    heading: str | None = None
 
     def __post_init__(self) -> None:
+        if self.heading is not None and not isinstance(self.heading, str):
+            raise ValueError(f"heading: expected an entry name or None, got {self.heading!r}")
         if self.event not in EVENTS:
             raise ValueError(f"event: expected one of {list(EVENTS)}, got {self.event!r}")
         if self.event != "moves" and self.of is not None:
@@ -97,11 +110,22 @@ class TaskSpec:
             raise ValueError(f"axis: expected two entry names, got {self.axis}")
         if self.follow and self.axis is None:
             raise ValueError("follow: the frame can only follow an axis; got none")
+        if len({w.heading is None for w in self.waypoints}) > 1:
+            raise ValueError(
+                f"waypoints: either every waypoint names a heading or none does, got "
+                f"{[w.heading for w in self.waypoints]}"
+            )
+
+    @property
+    def turns(self) -> bool:
+        """Whether the hand turns about the vertical: its waypoints name headings."""
+        return self.waypoints[0].heading is not None
 
     @property
     def entries(self) -> tuple[str, ...]:
         """Every observation entry the spec names (besides the end effector)."""
-        named = (*(w.entry for w in self.waypoints), *(self.axis or ()))
+        headings = (w.heading for w in self.waypoints if w.heading not in (None, WORLD))
+        named = (*(w.entry for w in self.waypoints), *(self.axis or ()), *headings)
         return tuple(dict.fromkeys(named))
 
     @property
@@ -111,9 +135,12 @@ class TaskSpec:
 
     def describe(self) -> str:
         """The spec in one line: ``entry@event`` per waypoint (``moves:of`` where the mover is
-        another entry), the axis and whether it is followed."""
+        another entry; `` turned to heading`` where the hand turns), the axis and whether it is
+        followed."""
         points = ", ".join(
-            f"{w.entry}@{w.event}" + (f":{w.of}" if w.of not in (None, w.entry) else "")
+            f"{w.entry}@{w.event}"
+            + (f":{w.of}" if w.of not in (None, w.entry) else "")
+            + ("" if w.heading is None else f" turned to {w.heading}")
             for w in self.waypoints
         )
         axis = "world axes" if self.axis is None else f"axis {self.axis[0]} -> {self.axis[1]}"
@@ -162,6 +189,17 @@ SPECS: dict[str, TaskSpec] = {
 }
 #: Over the wall the strokes are those of pick and place; the carry's shape differs.
 SPECS["pick_place_wall"] = replace(SPECS["pick_place"], task="pick_place_wall")
+#: Pick and place with a turn: the hand turned to the block's heading to grasp and lift it,
+#: to the goal's to set it down.
+SPECS["pick_place_rotate"] = TaskSpec(
+    "pick_place_rotate",
+    (
+        Waypoint("object", "grip", heading="object_heading"),
+        Waypoint("object", "moves", heading="object_heading"),
+        Waypoint("goal", heading="goal_heading"),
+    ),
+    axis=("object", "goal"),
+)
 
 #: Meta-World's MT10 (:mod:`cvae_dmp.robot.adapters.metaworld`), from what its experts do
 #: (``metaworld.policies``). ``object`` is the task's first object: the puck, the door,

@@ -9,6 +9,7 @@ env name                  adapter             gymnasium id
 ``pick_place_wall``       TableAdapter        cvae_dmp/PickPlaceWall-v0
 ``reach_obstacle``        TableAdapter        cvae_dmp/ReachObstacle-v0
 ``pick_place_obstacle``   TableAdapter        cvae_dmp/PickPlaceObstacle-v0
+``pick_place_rotate``     TableAdapter        cvae_dmp/PickPlaceRotate-v0
 ``panda-reach``           PandaGymAdapter     PandaReach-v3
 ``panda-push``            PandaGymAdapter     PandaPush-v3
 ``panda-pick-place``      PandaGymAdapter     PandaPickAndPlace-v3
@@ -29,7 +30,7 @@ an env's skill (an obstacle scene's is its plain task's).
 
 from __future__ import annotations
 
-from cvae_dmp.robot.adapters.base import ENTRIES, Adapter, displacement, environments
+from cvae_dmp.robot.adapters.base import ENTRIES, HEADINGS, Adapter, displacement, environments
 from cvae_dmp.robot.adapters.metaworld import (
     DIFFICULTY,
     FEW_SHOT,
@@ -47,6 +48,7 @@ __all__ = [
     "ENV_NAMES",
     "FEW_SHOT",
     "GROUPS",
+    "HEADINGS",
     "MT10_TASKS",
     "MT50_TASKS",
     "Adapter",

@@ -22,10 +22,22 @@ from cvae_dmp.robot.workspace import Workspace
 if TYPE_CHECKING:
     from cvae_dmp.robot.teacher import Policy
 
-__all__ = ["ENTRIES", "Adapter", "commanded", "displacement", "environments", "refuse_heading"]
+__all__ = [
+    "ENTRIES",
+    "HEADINGS",
+    "Adapter",
+    "commanded",
+    "displacement",
+    "environments",
+    "refuse_heading",
+]
 
 #: The entries of :meth:`Adapter.read`, with their sizes.
 ENTRIES: dict[str, int] = {"ee": 3, "gripper": 1, "object": 3, "goal": 3}
+#: Where the hand turns (:meth:`Adapter.turns`), the heading entries of :meth:`Adapter.read`
+#: (rad about the vertical, (1,) each) besides the hand's own ``ee_heading``: what a
+#: waypoint's heading may be anchored to, in the order that breaks a tie.
+HEADINGS: tuple[str, ...] = ("goal_heading", "object_heading")
 
 
 def commanded(entries: dict[str, np.ndarray]) -> np.ndarray:
@@ -133,8 +145,15 @@ class Adapter(abc.ABC):
             ``"setpoint"`` (3,), that point in the end effector's coordinates: the
             demonstrations record it, and :meth:`action` moves it. Where the scene has a
             static box in the way (an obstacle scene), also ``"obstacle"`` (6,): its centre
-            and half extents.
+            and half extents. Where the hand turns (:meth:`turns`), also ``"ee_heading"``
+            (1,), the hand's heading about the vertical (rad), and the :data:`HEADINGS`.
         """
+
+    def turns(self, task: str) -> bool:
+        """Whether the hand turns about the vertical in ``task``'s environment: its entries
+        then have ``"ee_heading"`` and the :data:`HEADINGS`, and :meth:`action` takes a
+        heading (False unless the family says so)."""
+        return False
 
     def skill_task(self, task: str) -> str:
         """The demonstrated task whose skill plays ``task``: the task itself, or for a

@@ -33,12 +33,15 @@ class GoalEnvAdapter(Adapter):
 
     Subclasses set ``family``, ``TASKS`` (task name -> gymnasium id), ``SCALE`` (metres per
     action unit), where they have any ``VARIANTS`` (a task the demonstrations do not show
-    -> the task whose skill plays it), and implement :meth:`make` and :meth:`_register`.
+    -> the task whose skill plays it), where the hand turns in any ``TURNING`` (the tasks
+    whose observation has the hand's ``heading``), and implement :meth:`make` and
+    :meth:`_register`.
     The arm is panda-gym's Panda (:data:`~cvae_dmp.robot.workspace.PANDA`).
     """
 
     TASKS: ClassVar[Mapping[str, str]]
     VARIANTS: ClassVar[Mapping[str, str]] = {}
+    TURNING: ClassVar[frozenset[str]] = frozenset()
     SCALE: float
     workspace = PANDA
 
@@ -57,6 +60,10 @@ class GoalEnvAdapter(Adapter):
         if task not in self.TASKS:
             raise ValueError(f"task: {self.family} has {list(self.TASKS)}, not {task!r}")
         return self.TASKS[task]
+
+    def turns(self, task: str) -> bool:
+        """Whether ``task`` is one of :attr:`TURNING`."""
+        return task in self.TURNING
 
     def skill_task(self, task: str) -> str:
         """The task whose skill plays ``task`` (:attr:`VARIANTS`, else the task itself)."""

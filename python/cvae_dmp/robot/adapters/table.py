@@ -13,7 +13,8 @@ __all__ = ["TableAdapter"]
 
 class TableAdapter(GoalEnvAdapter):
     """``cvae_dmp/Reach-v0``, ``cvae_dmp/Push-v0``, ``cvae_dmp/PickPlace-v0``,
-    ``cvae_dmp/PickPlaceWall-v0``, and the obstacle scenes ``cvae_dmp/ReachObstacle-v0`` and
+    ``cvae_dmp/PickPlaceWall-v0``, ``cvae_dmp/PickPlaceRotate-v0`` (the hand turns), and
+    the obstacle scenes ``cvae_dmp/ReachObstacle-v0`` and
     ``cvae_dmp/PickPlaceObstacle-v0`` (played by the skills of reach and pick-and-place).
 
     The reach task has a cube (its goal is the touch point on top of it), so its
@@ -28,11 +29,13 @@ class TableAdapter(GoalEnvAdapter):
         "pick_place_wall": "cvae_dmp/PickPlaceWall-v0",
         "reach_obstacle": "cvae_dmp/ReachObstacle-v0",
         "pick_place_obstacle": "cvae_dmp/PickPlaceObstacle-v0",
+        "pick_place_rotate": "cvae_dmp/PickPlaceRotate-v0",
     }
     VARIANTS: ClassVar[dict[str, str]] = {
         "reach_obstacle": "reach",
         "pick_place_obstacle": "pick_place",
     }
+    TURNING: ClassVar[frozenset[str]] = frozenset({"pick_place_rotate"})
 
     SCALE = 0.05  # cvae_dmp.robot.envs.ACTION_SCALE (not imported here: it loads pybullet)
 
