@@ -32,7 +32,12 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
     """
     from cvae_dmp.robot.adapters import DIFFICULTY, ENV_NAMES, FEW_SHOT, GROUPS
     from cvae_dmp.robot.adapters.metaworld import VARIATIONS
-    from cvae_dmp.robot.runner import ALL_METHODS, OBSTACLE_METHODS, TURNING_METHODS
+    from cvae_dmp.robot.runner import (
+        ALL_METHODS,
+        HANDWRITING_METHODS,
+        OBSTACLE_METHODS,
+        TURNING_METHODS,
+    )
 
     parser = subparsers.add_parser(
         "robot",
@@ -78,10 +83,12 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         "--method",
         nargs="+",
         default=["model"],
-        choices=(*ALL_METHODS, *OBSTACLE_METHODS, *TURNING_METHODS, "all"),
+        choices=(*ALL_METHODS, *OBSTACLE_METHODS, *TURNING_METHODS, *HANDWRITING_METHODS, "all"),
         help="what makes the strokes (several, or all: side by side on the same seeds; in an "
         "obstacle scene also model-unaware and straight-line-via; where the hand turns also "
-        "model-fixed-heading)",
+        "model-fixed-heading); on reach and push, handwriting and handwriting-auto: the "
+        "paper's experiment, a model of handwritten digits (--model, or trained here on the "
+        "built-in digits) with the paper's digit or the one chosen per scene",
     )
     parser.add_argument(
         "--episodes",
@@ -90,7 +97,11 @@ def add_parser(subparsers: argparse._SubParsersAction) -> None:
         help="number of episodes (per task for a group)",
     )
     parser.add_argument("--seed", type=seed, default=0, help="seed of episode 0")
-    parser.add_argument("--model", help="a CVAEDMP trained on `cvae-dmp demos` output")
+    parser.add_argument(
+        "--model",
+        help="a CVAEDMP trained on `cvae-dmp demos` output (for the handwriting methods, on "
+        "handwriting: `cvae-dmp demo`'s model.pt)",
+    )
     parser.add_argument(
         "--model-seed", type=seed, default=0, help="seed of the model trained without --model"
     )

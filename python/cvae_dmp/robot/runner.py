@@ -21,6 +21,10 @@ results of a serial run. Each task's outline (its spec) is found in the model's 
 ``scripted``
     The demonstrator itself (the adapter's expert: :mod:`cvae_dmp.robot.teacher`, or
     Meta-World's scripted policies), driving the environment.
+``handwriting``, ``handwriting-auto``
+    The paper's experiment (:mod:`cvae_dmp.robot.handwriting`): reach and push from a model
+    of handwritten digits, no robot demonstration, with the paper's digit or the digit
+    chosen per scene.
 
 Without a model, :func:`train_skills` records the demonstrations of the family's tasks
 with seed :data:`DEMO_SEED` (never evaluated: evaluation seeds must lie below), finds their
@@ -30,6 +34,7 @@ outlines and trains the model on their strokes.
 from __future__ import annotations
 
 import time
+from collections import Counter
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -54,6 +59,7 @@ from cvae_dmp.robot.adapters import (
 from cvae_dmp.robot.demos import record_many
 from cvae_dmp.robot.episodes import Episode, Players
 from cvae_dmp.robot.frames import check_rendering, save_animation
+from cvae_dmp.robot.handwriting import PAPER_TASKS, check_handwriting_model, handwriting_plan
 from cvae_dmp.robot.outline import infer_specs, spec_of
 from cvae_dmp.robot.skills import Skill, plan_strokes, split_strokes
 from cvae_dmp.robot.tasks import TaskSpec
@@ -62,11 +68,13 @@ __all__ = [
     "ALL_METHODS",
     "DEMO_SEED",
     "FAMILY_ENVS",
+    "HANDWRITING_METHODS",
     "OBSTACLE_METHODS",
     "SKILL_TRAINING",
     "TURNING_METHODS",
     "family_of",
     "fit_skills",
+    "handwriting_model",
     "methods_of",
     "paths_figure",
     "run_episodes",
@@ -95,6 +103,10 @@ OBSTACLE_METHODS = ("model-unaware", "straight-line-via")
 #: The rows of a task whose hand turns besides :data:`ALL_METHODS`: the model's strokes with
 #: the heading held fixed (:func:`~cvae_dmp.robot.skills.plan_strokes`).
 TURNING_METHODS = ("model-fixed-heading",)
+#: The paper's experiment on reach and push: strokes of a handwriting model, the paper's digit
+#: or the one chosen per scene (:mod:`cvae_dmp.robot.handwriting`); run with a handwriting
+#: model, beside ``scripted`` alone.
+HANDWRITING_METHODS = ("handwriting", "handwriting-auto")
 #: Demonstrations are recorded on seeds from here on; evaluated seeds must lie below.
 DEMO_SEED = 100_000
 #: The environments whose tasks one model learns together, by family: ours, panda-gym's,
@@ -272,6 +284,16 @@ def fit_skills(
     return CVAEDMP(config, dmp=dmp).fit(strokes, progress=progress)
 
 
+def handwriting_model(model_seed: int = 0, progress: bool = False) -> CVAEDMP:
+    """The model of the paper's experiment as ``cvae-dmp demo`` trains it: a CVAE-DMP with
+    ModelConfig's defaults on the built-in digits of the paper (``cvae_dmp.cli.PAPER_TASKS``:
+    1, 2, 3 and 7)."""
+    from cvae_dmp.cli import PAPER_TASKS as DIGITS
+
+    data = Dataset.builtin(digits=DIGITS, seed=model_seed)
+    return CVAEDMP(ModelConfig(seed=model_seed)).fit(data, progress=progress)
+
+
 def methods_of(env: str) -> tuple[str, ...]:
     """Every method worth running on ``env`` (``--method all``): :data:`ALL_METHODS`,
     :data:`OBSTACLE_METHODS` where the env is a variant its skill's demonstrations never show
@@ -328,6 +350,12 @@ def run_methods(
     """
     adapter, task = resolve(env)
     _check_run(adapter, task, methods, episodes, seed, render_dir)
+    if _handwriting(methods):
+        model = handwriting_model(model_seed, progress) if model is None else model
+        check_handwriting_model(model)
+        with Players(workers) as players:
+            run = _Task.prepare(adapter, task, env, episodes, seed, model, None, players)
+            return _side_by_side(run, methods, players, render_dir, progress)
     if model is None and _needs_model(methods):
         model = train_skills(
             family_of(env),
@@ -369,16 +397,19 @@ class _Task:
         spec: TaskSpec | None,
         players: Players,
     ) -> _Task:
-        """Read the scenes and learn the skill of ``spec`` (none without a spec).
+        """Read the scenes and learn the skill of ``spec`` (no skill without a spec; no scenes
+        without a model).
 
         Raises
         ------
         ValueError
             For a spec naming entries the environment lacks.
         """
-        if spec is None or model is None:
+        if model is None:
             return cls(adapter, task, env, episodes, seed, model, None, None)
         scenes = players.scenes(adapter, task, seed, episodes)
+        if spec is None:
+            return cls(adapter, task, env, episodes, seed, model, None, scenes)
         spec.check_entries(scenes[0], f"the {adapter.family} environment {env!r}")
         skill = Skill.learn(model.demonstrations, spec)
         return cls(adapter, task, env, episodes, seed, model, skill, scenes)
@@ -582,7 +613,8 @@ def run_episodes(
     model : CVAEDMP, optional
         Trained on the strokes of the env's task (:func:`train_skills` of its family by
         default). Every method but ``scripted`` needs it: its demonstrations give the
-        waypoints, grips and pace.
+        waypoints, grips and pace. For the handwriting methods a model of handwriting
+        (:func:`handwriting_model` by default).
     method : str
         One of :data:`ALL_METHODS`, :data:`OBSTACLE_METHODS` and :data:`TURNING_METHODS`.
     render_dir : str or Path, optional
@@ -607,13 +639,16 @@ def run_episodes(
         ``plans_not_clear`` (episodes whose strokes the fine-tune did not get out of an
         obstacle's grown box: :attr:`~cvae_dmp.robot.skills.Plan.clear`),
         ``plan_ms`` (planning time per episode), ``seconds``, ``episodes`` (``seed``,
-        ``index``, ``success``, ``steps``, ``final_error``, ``collision``).
+        ``index``, ``success``, ``steps``, ``final_error``, ``collision``); for the
+        handwriting methods also ``handwriting_tasks`` (how many episodes each handwriting
+        task played).
 
     Raises
     ------
     ValueError
         For an unknown env or method, bad counts, seeds or workers, a model without the
-        env's task strokes, or a task spec naming entries the environment lacks.
+        env's task strokes, a handwriting method with a model that is not 2-D or beside a
+        method of the robot model, or a task spec naming entries the environment lacks.
     """
     return run_methods(
         env, [method], episodes, seed, model, render_dir, progress, specs=specs, workers=workers
@@ -631,10 +666,22 @@ def _check_run(
     """Raise ValueError for bad methods, counts or seeds, before any long work; build and
     close an environment of the family (a missing package, Meta-World or panda-gym, fails
     in one line), and check that its frames can be rendered where asked for."""
-    known = (*ALL_METHODS, *OBSTACLE_METHODS, *TURNING_METHODS)
+    known = (*ALL_METHODS, *OBSTACLE_METHODS, *TURNING_METHODS, *HANDWRITING_METHODS)
     unknown = [m for m in methods if m not in known]
     if unknown or not methods:
         raise ValueError(f"methods: expected some of {list(known)}, got {list(methods)}")
+    if _handwriting(methods):
+        others = [m for m in methods if m not in (*HANDWRITING_METHODS, "scripted")]
+        if others:
+            raise ValueError(
+                f"methods: {list(HANDWRITING_METHODS)} run with a handwriting model, beside "
+                f"scripted alone; run {others} apart"
+            )
+        if task not in PAPER_TASKS:
+            raise ValueError(
+                f"methods: the handwriting methods play reach and push (ours and panda-gym's), "
+                f"not {adapter.gym_id(task)}"
+            )
     if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
         raise ValueError(f"episodes: expected an integer >= 1, got {episodes!r}")
     if adapter.max_episodes is not None and episodes > adapter.max_episodes:
@@ -650,6 +697,11 @@ def _check_run(
     if render_dir is not None:
         check_rendering(adapter.family)  # first: it sets MuJoCo's backend before its import
     adapter.make(task).close()
+
+
+def _handwriting(methods: Sequence[str]) -> bool:
+    """Whether a method of the paper's experiment is run."""
+    return any(method in HANDWRITING_METHODS for method in methods)
 
 
 def _needs_model(methods: Sequence[str]) -> bool:
@@ -681,9 +733,15 @@ def _run(
     its first episode (where ``frames``)."""
     begin = time.perf_counter()
     plans, plan_s = [None] * run.episodes, 0.0
-    if method != "scripted":
-        started = time.perf_counter()
+    skills, chosen = [run.skill] * run.episodes, []
+    started = time.perf_counter()
+    if method in HANDWRITING_METHODS:
+        paper = PAPER_TASKS[run.task] if method == "handwriting" else None
+        made = [handwriting_plan(run.model, run.task, scene, paper) for scene in run.scenes]
+        plans, skills, chosen = (list(part) for part in zip(*made, strict=True))
+    elif method != "scripted":
         plans = [plan_strokes(method, run.skill, [scene], run.model) for scene in run.scenes]
+    if method != "scripted":
         plan_s = time.perf_counter() - started
     jobs = [
         Episode(
@@ -692,7 +750,7 @@ def _run(
             run.seed,
             index,
             plans[index],
-            run.skill,
+            skills[index],
             None if run.scenes is None else run.scenes[index],
             frames and index == 0,
         )
@@ -719,6 +777,8 @@ def _run(
         "seconds": time.perf_counter() - begin,
         "episodes": records,
     }
+    if chosen:
+        result["handwriting_tasks"] = dict(sorted(Counter(chosen).items()))
     return result, [outcome.path for outcome in outcomes], outcomes[0].frames
 
 
