@@ -78,6 +78,7 @@ __all__ = [
     "SYMMETRIES",
     "Plan",
     "Skill",
+    "anchor_heading",
     "fit_heading",
     "obstacle_boxes",
     "plan_strokes",
