@@ -14,7 +14,7 @@ from cvae_dmp.robot.adapters.metaworld import MetaWorldAdapter
 from cvae_dmp.robot.adapters.table import TableAdapter
 from cvae_dmp.robot.demos import record, record_many
 from cvae_dmp.robot.envs import BLOCK_HALF, YAW_SCALE
-from cvae_dmp.robot.episodes import read_scenes
+from cvae_dmp.robot.episodes import Episode, play, read_scenes
 from cvae_dmp.robot.executor import Executor
 from cvae_dmp.robot.outline import infer_specs, spec_of
 from cvae_dmp.robot.runner import (
@@ -22,11 +22,13 @@ from cvae_dmp.robot.runner import (
     TURNING_METHODS,
     fit_skills,
     methods_of,
+    paths_figure,
     run_methods,
 )
 from cvae_dmp.robot.skills import HEADING_SPREAD, Skill, fit_heading, plan_strokes, split_strokes
 from cvae_dmp.robot.tasks import SPECS, TaskSpec, Waypoint
 from cvae_dmp.robot.teacher import teacher_policy
+from PIL import Image
 
 ADAPTER = TableAdapter()
 TASK = "pick_place_rotate"
@@ -242,3 +244,21 @@ def test_the_pose_model_turns_the_block_and_the_turn_matters(model) -> None:
     results = run_methods(TASK, ["model", "model-fixed-heading"], 10, 1000, model, workers=1)
     assert results["model"]["success_rate"] >= 0.9
     assert results["model-fixed-heading"]["success_rate"] <= 0.5
+
+
+def test_episodes_keep_the_hands_heading_and_the_figure_shows_it(model, strokes, tmp_path) -> None:
+    skill = Skill.learn(model.demonstrations, spec_of(strokes, TASK))
+    scene = read_scenes(ADAPTER, TASK, 1000, [0])[0]
+    plan = plan_strokes("model", skill, [scene], model)
+    env = ADAPTER.make(TASK)
+    try:
+        outcome = play(Episode(ADAPTER, TASK, 1000, 0, plan, skill, scene), env)
+    finally:
+        env.close()
+    assert outcome.path.shape[1] == 4 and outcome.path[0, 3] == pytest.approx(
+        scene["ee_heading"][0]
+    )
+    paths_figure({"model": [outcome.path]}, tmp_path / "pose.png")
+    paths_figure({"model": [outcome.path[:, :3]]}, tmp_path / "position.png")
+    with Image.open(tmp_path / "pose.png") as pose, Image.open(tmp_path / "position.png") as flat:
+        assert pose.height > 1.4 * flat.height  # a third row: the heading over time

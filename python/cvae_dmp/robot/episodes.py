@@ -89,8 +89,9 @@ class Outcome:
         episodes so), ``index``, ``success``, ``steps`` (ticks until success or the limit),
         ``final_error`` (the adapter's goal distance, m), ``collision`` (whether the arm or
         its object touched an obstacle: :meth:`~cvae_dmp.robot.adapters.Adapter.collided`).
-    path : ndarray, shape (T + 1, 3)
-        The end effector per tick.
+    path : ndarray, shape (T + 1, 3) or (T + 1, 4)
+        The end effector per tick, and where the hand turns its heading (rad) as a fourth
+        column.
     frames : list of ndarray, shape (H, W, 3)
         A camera frame per tick where asked for, else empty.
     """
@@ -107,7 +108,7 @@ def play(episode: Episode, env: gymnasium.Env) -> Outcome:
     controller = episode.controller()
     obs, info = adapter.reset(env, task, episode.seed, episode.index)
     entries = adapter.read(obs)
-    path, steps, frames = [entries["ee"]], 0, []
+    path, steps, frames = [_pose(entries)], 0, []
     if episode.frames:
         frames.append(np.asarray(env.render())[..., :3].copy())
     done = adapter.success(info)
@@ -117,7 +118,7 @@ def play(episode: Episode, env: gymnasium.Env) -> Outcome:
             adapter.action(entries, *controller(entries))
         )
         entries = adapter.read(obs)
-        path.append(entries["ee"])
+        path.append(_pose(entries))
         if episode.frames:
             frames.append(np.asarray(env.render())[..., :3].copy())
         steps += 1
@@ -132,6 +133,13 @@ def play(episode: Episode, env: gymnasium.Env) -> Outcome:
         "collision": collision,
     }
     return Outcome(record, np.array(path), frames)
+
+
+def _pose(entries: Entries) -> np.ndarray:
+    """The end effector (3,), with the hand's heading where it turns (4,)."""
+    if "ee_heading" in entries:
+        return np.append(entries["ee"], entries["ee_heading"][0])
+    return np.asarray(entries["ee"], dtype=np.float64)
 
 
 def read_scenes(

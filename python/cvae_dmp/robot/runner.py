@@ -785,12 +785,14 @@ def _run(
 def paths_figure(
     paths: dict[str, list[np.ndarray]], path: str | Path, title: str = "", limit: int = 8
 ) -> None:
-    """Executed end-effector paths per method: top view and height over time.
+    """Executed end-effector paths per method: top view and height over time (and where the
+    hand turns, its heading over time).
 
     Parameters
     ----------
-    paths : dict of str to list of ndarray, shape (T, 3)
-        Per method, the paths of its episodes (the same seeds in the same order).
+    paths : dict of str to list of ndarray, shape (T, 3) or (T, 4)
+        Per method, the paths of its episodes (the same seeds in the same order); a fourth
+        column is the hand's heading (rad).
     path : str or Path
         Where to write the PNG.
     title : str
@@ -803,21 +805,27 @@ def paths_figure(
     import matplotlib.pyplot as plt
 
     methods = list(paths)
-    figure, axes = plt.subplots(2, len(methods), figsize=(3.0 * len(methods), 5.6), dpi=100)
-    axes = np.asarray(axes).reshape(2, len(methods))
+    rows = 3 if any(ee.shape[1] > 3 for runs in paths.values() for ee in runs) else 2
+    size = (3.0 * len(methods), 2.8 * rows)
+    figure, axes = plt.subplots(rows, len(methods), figsize=size, dpi=100)
+    axes = np.asarray(axes).reshape(rows, len(methods))
     colours = plt.cm.tab10(np.arange(limit) % 10)
     for column, method in enumerate(methods):
-        top, side = axes[:, column]
+        top, side = axes[:2, column]
         for colour, ee in zip(colours, paths[method][:limit], strict=False):
             top.plot(ee[:, 0], ee[:, 1], color=colour, lw=1.0)
             top.plot(*ee[0, :2], "o", color=colour, ms=3)
             side.plot(ee[:, 2], color=colour, lw=1.0)
+            if rows == 3 and ee.shape[1] > 3:
+                axes[2, column].plot(np.degrees(ee[:, 3]), color=colour, lw=1.0)
         top.set_title(method, fontsize=9)
         top.set_aspect("equal")
         top.set_xlabel("x (m)", fontsize=8)
-        side.set_xlabel("tick", fontsize=8)
+        axes[-1, column].set_xlabel("tick", fontsize=8)
     axes[0, 0].set_ylabel("y (m)", fontsize=8)
     axes[1, 0].set_ylabel("height (m)", fontsize=8)
+    if rows == 3:
+        axes[2, 0].set_ylabel("hand heading (degrees)", fontsize=8)
     figure.suptitle(f"{title}: executed end-effector paths", fontsize=10)
     figure.tight_layout()
     write_atomically(path, lambda stream: figure.savefig(stream, format="png"))
