@@ -165,7 +165,8 @@ def run_episode(
     obs, info = adapter.reset(env, task, seed, index)
     entries = adapter.read(obs)
     turns = adapter.turns(task)
-    context = {name: entries[name] for name in context_sizes(adapter, turns) if name in entries}
+    kept = (*adapter.anchors, *(HEADINGS if turns else ()))
+    context = {name: entries[name] for name in kept}
     positions, grips = [commanded(entries)], []
     headings = [float(entries["ee_heading"][0])] if turns else []
     movers = {name: [entries[name]] for name in adapter.movers}
@@ -337,10 +338,13 @@ def record_many(
     """
     if isinstance(env_names, str) or not env_names:
         raise ValueError(f"env_names: expected a non-empty sequence of names, got {env_names!r}")
-    tasks = [resolve(name)[1] for name in env_names]
+    resolved = [resolve(name) for name in env_names]
+    tasks = [task for _, task in resolved]
     if len(set(tasks)) != len(tasks):
         raise ValueError(f"env_names: {list(env_names)} repeat a task ({tasks})")
-    turning = [name for name in env_names if resolve(name)[0].turns(resolve(name)[1])]
+    turning = [
+        n for n, (adapter, task) in zip(env_names, resolved, strict=True) if adapter.turns(task)
+    ]
     if turning and len(turning) < len(env_names):
         raise ValueError(
             f"env_names: the hand turns in {turning} and not in the others of "

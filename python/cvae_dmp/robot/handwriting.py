@@ -160,8 +160,7 @@ def _heights(plane: np.ndarray, start: float, low: float, geometry: Geometry) ->
     """Heights (L,) along a plane path (L, 2) from the hand's ``start`` down to ``low`` at
     its end, no faster than evenly over the samples and no lower than the teacher's funnel
     over the plane distance left."""
-    left = np.linalg.norm(plane - plane[-1], axis=1)
-    funnel = low + np.minimum(geometry.funnel * left, geometry.rise)
+    funnel = low + geometry.height_over(np.linalg.norm(plane - plane[-1], axis=1))
     even = start + (low - start) * np.arange(len(plane)) / max(len(plane) - 1, 1)
     return np.maximum(even, np.minimum(start, funnel))
 

@@ -293,7 +293,8 @@ def _geometry(strokes: Dataset, outline: TaskSpec) -> TaskSpec:
                 open_at = np.median(ends[j][:, 3]) < 0.5 and np.median(ends[j + 1][:, 3]) < 0.5
                 follow = follow or bool(open_at)
     if strokes.n_dims == 5:
-        context = {name: strokes.context[name][rows[0]][order[0]] for name in strokes.context}
+        present = [name for name in HEADINGS if name in strokes.context]
+        context = {name: strokes.context[name][rows[0]][order[0]] for name in present}
         waypoints = tuple(
             replace(w, heading=_heading_anchor(end[:, 4], context))
             for w, end in zip(waypoints, ends, strict=True)

@@ -471,8 +471,10 @@ class Skill:
                 periods.append(period)
         if len({len(y) for y in demos}) != 1:
             raise ValueError(f"strokes of task {spec.task!r} come from different demonstrations")
-        start = starts[0]
-        reached = world[np.isin(strokes.labels, [strokes.task_index(n) for n in names]), :, 4:]
+        start, heading_range = starts[0], None
+        if turns:
+            reached = world[np.isin(strokes.labels, [strokes.task_index(n) for n in names]), :, 4]
+            heading_range = np.array([reached.min(), reached.max()])
         return cls(
             spec,
             names,
@@ -485,7 +487,7 @@ class Skill:
             "heading" in strokes.context,
             np.array(headings) if turns else None,
             np.array(periods) if turns else None,
-            np.array([reached.min(), reached.max()]) if turns else None,
+            heading_range,
         )
 
     @property

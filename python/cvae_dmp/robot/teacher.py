@@ -130,11 +130,15 @@ class Geometry:
     clearance: float = 0.04
     turned: float = 0.05
 
+    def height_over(self, left: float | np.ndarray) -> float | np.ndarray:
+        """Height to keep over a target point at the plane distance ``left`` (m; an array
+        gives an array): ``funnel`` times it, at most ``rise``."""
+        return np.minimum(self.funnel * left, self.rise)
+
 
 def _funnel(ee: np.ndarray, point: np.ndarray, geometry: Geometry) -> float:
     """Height to keep over a target ``point`` (3,), from the plane distance left to it."""
-    left = float(np.linalg.norm(point[:2] - ee[:2]))
-    return min(geometry.funnel * left, geometry.rise)
+    return float(geometry.height_over(float(np.linalg.norm(point[:2] - ee[:2]))))
 
 
 def _reach(geometry: Geometry) -> Policy:
