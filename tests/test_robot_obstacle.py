@@ -9,6 +9,7 @@ from cvae_dmp import CVAEDMP, DMPConfig, box_penetration
 from cvae_dmp.model import Box, ModelConfig
 from cvae_dmp.robot.adapters import resolve, skill_env
 from cvae_dmp.robot.demos import record_many
+from cvae_dmp.robot.envs.table import HAND_CLEAR, PickPlaceObstacleEnv, box_across
 from cvae_dmp.robot.episodes import Episode, play, read_scenes
 from cvae_dmp.robot.runner import (
     ALL_METHODS,
@@ -21,6 +22,7 @@ from cvae_dmp.robot.skills import (
     AVOID_CLEARANCE,
     Skill,
     _box_turned,
+    _timed_as,
     obstacle_boxes,
     plan_strokes,
     scene_frame,
@@ -28,6 +30,7 @@ from cvae_dmp.robot.skills import (
 )
 from cvae_dmp.robot.tasks import SPECS, TaskSpec, spec_for
 from cvae_dmp.robot.teacher import teacher_policy
+from cvae_dmp.robot.workspace import PANDA, PANDA_HAND, Workspace
 
 #: Seeds of the tests: neither the tuning seeds (>= 1000), nor the reported, nor the demos'.
 SEEDS = (20000, 20001, 20002)
@@ -61,6 +64,7 @@ def test_the_box_stands_across_the_path_clear_of_its_ends(env):
             assert (np.abs(point - centre) >= half + AVOID_CLEARANCE).any()
         # in the plane, the box lies on the segment from the path's start to its end
         start = scene["ee"] if env == "reach_obstacle" else scene["object"]
+        _assert_hand_clear(start, scene["goal"], centre, half)
         line = scene["goal"][:2] - start[:2]
         offset = centre[:2] - start[:2]
         along = float(offset @ line) / float(line @ line)
@@ -87,6 +91,82 @@ def test_the_plain_teacher_runs_into_the_box_and_the_told_one_does_not(env):
                 assert all(r["success"] for r in records)
     finally:
         environment.close()
+
+
+def _assert_hand_clear(start, end, centre, half):
+    """The Panda hand pointing down, its end effector at ``start`` or ``end``, stays
+    HAND_CLEAR from the box (separated along one axis at least, every part)."""
+    for point in (start, end):
+        for low, high in PANDA_HAND:
+            low, high = np.asarray(low), np.asarray(high)
+            gap = np.abs(point + (low + high) / 2 - centre) - (high - low) / 2 - half
+            assert (gap >= HAND_CLEAR - 1e-6).any(), (point, centre, half, low, high)
+
+
+def test_box_across_leaves_the_hand_room_at_both_ends_or_draws_none():
+    rng = np.random.default_rng(7)
+    drawn = 0
+    for _ in range(200):
+        start, end = (np.append(rng.uniform(-0.15, 0.15, 2), 0.02) for _ in range(2))
+        box = box_across(rng, start, end, PickPlaceObstacleEnv)
+        if box is None:
+            continue
+        drawn += 1
+        _assert_hand_clear(start, end, box[:3], box[3:])
+    assert drawn > 20
+    # a path too short for a box between the hand at its two ends
+    short = box_across(rng, np.zeros(3), np.array([0.0, 0.2, 0.0]), PickPlaceObstacleEnv)
+    assert short is None
+
+
+def test_each_part_of_the_hand_grows_the_box_to_where_the_end_effector_meets_it():
+    rng = np.random.default_rng(3)
+    obstacle = np.array([0.1, -0.05, 0.2, 0.02, 0.03, 0.04])
+    boxes = obstacle_boxes({"obstacle": obstacle}, PANDA_HAND)
+    assert len(boxes) == len(PANDA_HAND)
+    points = obstacle[:3] + rng.uniform(-0.25, 0.25, size=(4000, 3))
+    for (low, high), box in zip(PANDA_HAND, boxes, strict=True):
+        # the part at the end effector overlaps the obstacle (a plain reference) ...
+        meets = np.all(
+            (points + low < obstacle[:3] + obstacle[3:])
+            & (points + high > obstacle[:3] - obstacle[3:]),
+            axis=1,
+        )
+        # ... exactly where the end effector is in the grown box (its margin aside)
+        inside = np.all(np.abs(points - box.centre) < box.half_extents, axis=1)
+        np.testing.assert_array_equal(inside, meets)
+        assert box.margin == AVOID_CLEARANCE
+    on_table = {"obstacle": np.array([0.1, 0.0, 0.03, 0.02, 0.03, 0.03])}
+    standing = obstacle_boxes(on_table, PANDA_HAND)
+    for (low, _), box in zip(PANDA_HAND, standing, strict=True):
+        # the part's bottom comes down on the box's top; under it there is no way through
+        assert box.centre[2] + box.half_extents[2] == pytest.approx(0.06 - low[2], abs=1e-12)
+        assert box.centre[2] - box.half_extents[2] == pytest.approx(-1.0, abs=1e-12)
+    assert PANDA.hand == PANDA_HAND
+    with pytest.raises(ValueError, match="hand"):
+        Workspace(base=(0.0, 0.0), reach=1.0, hand=(((0.0, 0.0, 0.1), (0.0, 0.0, 0.0)),))
+
+
+def test_a_tuned_stroke_keeps_its_path_and_is_timed_as_the_untuned_one():
+    t = np.linspace(0.0, 1.0, 60)
+    start, end = np.array([0.1, -0.2, 0.05, 1.0]), np.array([-0.3, 0.1, 0.25, 1.0])
+    untuned = np.column_stack([t**2, np.sin(5 * t), t**3, np.zeros_like(t)])  # its own pace
+    path = start + np.sqrt(t)[:, None] * (end - start)  # a straight path, another pace
+    timed = _timed_as(path, untuned)
+    steps = np.linalg.norm(np.diff(untuned[:, :3], axis=0), axis=1)
+    fraction = np.concatenate([[0.0], np.cumsum(steps)]) / steps.sum()
+    np.testing.assert_allclose(timed, start + fraction[:, None] * (end - start), atol=1e-12)
+
+
+def test_a_box_that_holds_a_strokes_end_leaves_the_plan_untuned_and_not_clear(model):
+    adapter, task = resolve("reach_obstacle")
+    skill = Skill.learn(model.demonstrations, spec_for(adapter.skill_task(task)))
+    scene = dict(read_scenes(adapter, task, SEEDS[1], range(1))[0])
+    scene["obstacle"] = np.concatenate([scene["goal"], [0.02, 0.02, 0.02]])  # on the goal
+    plan = plan_strokes("model", skill, [scene], model, PANDA_HAND)
+    unaware = plan_strokes("model-unaware", skill, [scene], model)
+    assert plan.clear.tolist() == [False]
+    np.testing.assert_array_equal(plan.strokes[0], unaware.strokes[0])
 
 
 def test_a_box_on_the_table_reaches_below_it_and_a_held_one_does_not():

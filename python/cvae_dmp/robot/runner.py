@@ -740,7 +740,8 @@ def _run(
         made = [handwriting_plan(run.model, run.task, scene, paper) for scene in run.scenes]
         plans, skills, chosen = (list(part) for part in zip(*made, strict=True))
     elif method != "scripted":
-        plans = [plan_strokes(method, run.skill, [scene], run.model) for scene in run.scenes]
+        hand = () if run.adapter.workspace is None else run.adapter.workspace.hand
+        plans = [plan_strokes(method, run.skill, [scene], run.model, hand) for scene in run.scenes]
     if method != "scripted":
         plan_s = time.perf_counter() - started
     jobs = [

@@ -70,6 +70,7 @@ from cvae_dmp.dynamics import DMPConfig, box_penetration, fit_weights, forcing, 
 from cvae_dmp.errors import DataError
 from cvae_dmp.model import CVAEDMP, Box, Trajectories
 from cvae_dmp.robot.tasks import WORLD, TaskSpec
+from cvae_dmp.robot.workspace import Part
 
 __all__ = [
     "AVOID_CLEARANCE",
@@ -106,9 +107,9 @@ _MODEL_METHODS = ("model", "model-unaware", "model-fixed-heading", "straight-lin
 
 Entries = Mapping[str, np.ndarray]
 
-#: How far (m) the fine-tuned strokes keep the hand from an obstacle, on every side: a
-#: carried cube hangs 2 cm below the hand, whose finger tips reach 1.1 cm below it.
-AVOID_CLEARANCE = 0.04
+#: How far (m) the fine-tuned strokes keep the hand (each of its parts,
+#: :attr:`~cvae_dmp.robot.workspace.Workspace.hand`) from an obstacle, on every side.
+AVOID_CLEARANCE = 0.015
 #: A box whose bottom lies this close to the table top (z = 0 in every family's world frame)
 #: stands on it: no stroke can pass under it, so its box reaches :data:`_UNDERGROUND` below.
 _ON_TABLE = 0.01
@@ -155,22 +156,32 @@ def anchor_heading(name: str, entries: Entries) -> np.ndarray:
     return np.zeros(()) if name == WORLD else np.asarray(entries[name], dtype=np.float64)[..., 0]
 
 
-def obstacle_boxes(entries: Entries) -> list[Box]:
-    """The ``obstacle`` entry of a scene (centre and half extents, (6,)) as the boxes a
-    stroke keeps out of, grown by :data:`AVOID_CLEARANCE`; none without the entry.
+def obstacle_boxes(entries: Entries, hand: Sequence[Part] = ()) -> list[Box]:
+    """The ``obstacle`` entry of a scene (centre and half extents, (6,)) as the boxes the end
+    effector keeps out of, grown by :data:`AVOID_CLEARANCE`; none without the entry.
 
-    A box standing on the table extends far below it: the fine-tune moves a sample in a
-    box out through its nearest face, which for a low stroke would be the bottom one.
+    Where the ``hand`` fills boxes about the end effector
+    (:attr:`~cvae_dmp.robot.workspace.Workspace.hand`), one box per part: the places of
+    the end effector at which that part meets the obstacle (the obstacle grown by the part,
+    its centre moved against the part's offset). A box standing on the table extends far
+    below it: the fine-tune moves a sample in a box out through its nearest face, which for
+    a low stroke would be the bottom one.
     """
     if "obstacle" not in entries:
         return []
     box = np.asarray(entries["obstacle"], dtype=np.float64)
-    centre, half = box[:3].copy(), box[3:].copy()
-    bottom = centre[2] - half[2]
-    if bottom <= _ON_TABLE:
-        half[2] += (bottom + _UNDERGROUND) / 2.0
-        centre[2] -= (bottom + _UNDERGROUND) / 2.0
-    return [Box(tuple(centre), tuple(half), AVOID_CLEARANCE)]
+    boxes = []
+    for low, high in hand or (((0.0, 0.0, 0.0), (0.0, 0.0, 0.0)),):
+        low, high = np.asarray(low, dtype=np.float64), np.asarray(high, dtype=np.float64)
+        centre = box[:3] - (low + high) / 2.0
+        half = box[3:] + (high - low) / 2.0
+        bottom = box[2] - box[5]
+        if bottom <= _ON_TABLE:  # down to far below the table
+            depth = centre[2] + _UNDERGROUND
+            centre[2] += (half[2] - depth) / 2.0
+            half[2] = (half[2] + depth) / 2.0
+        boxes.append(Box(tuple(centre), tuple(half), AVOID_CLEARANCE))
+    return boxes
 
 
 def scene_frame(entries: Entries, spec: TaskSpec) -> np.ndarray:
@@ -561,7 +572,11 @@ class Plan:
 
 
 def plan_strokes(
-    method: str, skill: Skill, scenes: Sequence[Entries], model: CVAEDMP | None = None
+    method: str,
+    skill: Skill,
+    scenes: Sequence[Entries],
+    model: CVAEDMP | None = None,
+    hand: Sequence[Part] = (),
 ) -> Plan:
     """The world strokes of a batch of scenes, by one method (see the module).
 
@@ -575,6 +590,9 @@ def plan_strokes(
     model : CVAEDMP, optional
         Needed for ``"model"``: trained on the skill's strokes (its DMP is used by the other
         methods too, ``"upright"`` by default).
+    hand : sequence of ((float, float, float), (float, float, float))
+        The boxes the hand fills about the end effector, kept out of an obstacle with it
+        (:func:`obstacle_boxes`); none: the end effector alone.
 
     Returns
     -------
@@ -654,7 +672,7 @@ def plan_strokes(
         start = y[:, -1]
     clear = None
     if method in ("model", "model-fixed-heading", "straight-line-via"):
-        tuned, clear = _avoiding(model, generated, scenes, back, method)
+        tuned, clear = _avoiding(model, generated, scenes, back, method, hand)
         strokes = [_turned(y, turn) for y in tuned]
     if method == "model-fixed-heading":
         for y in strokes:
@@ -668,18 +686,25 @@ def _avoiding(
     scenes: Sequence[Entries],
     back: np.ndarray,
     method: str,
+    hand: Sequence[Part],
 ) -> tuple[list[np.ndarray], np.ndarray | None]:
     """The strokes ``generated`` (one Trajectories of all scenes per stroke, in each scene's
     spec frame; ``back`` (n, 3, 3) turns the world into it) of each scene with an obstacle
-    fine-tuned out of its boxes, all of a scene's strokes in one batch (each keeps its start
-    and end, so the chain holds), or for ``"straight-line-via"`` the straight lines through
-    their via-points: a list of (n, L, 4) in the spec frames, one per stroke; and
-    :attr:`Plan.clear` (None where no scene has an obstacle)."""
+    fine-tuned out of its boxes (:func:`obstacle_boxes` with the ``hand``), all of a
+    scene's strokes in one batch (each keeps its start and end, so the chain holds), or for
+    ``"straight-line-via"`` the straight lines through their via-points: a list of
+    (n, L, 4) in the spec frames, one per stroke; and :attr:`Plan.clear` (None where no
+    scene has an obstacle)."""
     strokes = [g.positions.copy() for g in generated]
     clear, any_boxes = np.ones(len(scenes), dtype=bool), False
     for i, entries in enumerate(scenes):
-        boxes = [_box_turned(box, back[i]) for box in obstacle_boxes(entries)]
+        boxes = [_box_turned(box, back[i]) for box in obstacle_boxes(entries, hand)]
         any_boxes = any_boxes or bool(boxes)
+        ends = np.concatenate([np.stack([g.start[i], g.goal[i]])[:, :3] for g in generated])
+        # a box that holds a stroke's start or end cannot be cleared: the plan is not clear
+        clearable = [box for box in boxes if not _holds(box, ends)]
+        clear[i] = len(clearable) == len(boxes)
+        boxes = clearable
         if not boxes:
             if method == "straight-line-via":  # no via-points: the straight line to the end
                 for stroke in strokes:
@@ -694,12 +719,38 @@ def _avoiding(
             None if generated[0].context is None else np.stack([g.context[i] for g in generated]),
         )
         result = model.finetune(rows, avoid=boxes)
-        clear[i] = bool(result.converged.all())
+        clear[i] = clear[i] and bool(result.converged.all())
         for j, tuned in enumerate(result.trajectories.positions):
             if method == "straight-line-via":
                 tuned = _through(result.initial[j], tuned, boxes)
+            if not np.array_equal(tuned, result.initial[j]):
+                tuned = _timed_as(tuned, result.initial[j])
+                # the re-timed samples lie on the tuned path, between its samples
+                depth = box_penetration(tuned[:, :3], *_grown(boxes)).max()
+                clear[i] = clear[i] and depth <= model.config.finetune_tolerance
             strokes[j][i] = tuned
     return strokes, clear if any_boxes else None
+
+
+def _timed_as(path: np.ndarray, timing: np.ndarray) -> np.ndarray:
+    """``path`` (L, d) re-timed along itself so that at every sample the hand has covered the
+    fraction of its length that ``timing`` (L, d) has covered of its own: the fine-tune bends
+    where the hand goes, and the stroke keeps its demonstrations' pace along the way (a
+    tuned stroke that dawdles, then rushes over the box, would be played at the pace of
+    its rush)."""
+
+    def covered(y: np.ndarray) -> np.ndarray:
+        run = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(y[:, :3], axis=0), axis=1))])
+        return run / run[-1] if run[-1] > 0 else np.linspace(0.0, 1.0, len(y))
+
+    own, wanted = covered(path), covered(timing)
+    return np.column_stack([np.interp(wanted, own, path[:, j]) for j in range(path.shape[1])])
+
+
+def _holds(box: Box, points: np.ndarray) -> bool:
+    """Whether ``box`` grown by its margin holds one of ``points`` (n, 3)."""
+    inside = np.abs(points - np.asarray(box.centre)) < np.asarray(box.grown)
+    return bool(inside.all(axis=1).any())
 
 
 def _box_turned(box: Box, turn: np.ndarray) -> Box:

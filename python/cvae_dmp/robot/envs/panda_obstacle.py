@@ -39,8 +39,8 @@ class PickAndPlaceObstacleTask(PickAndPlace):
     the straight path from the cube to the goal.
 
     Each reset draws the cube and the goal as panda-gym does (the goal's height set to the
-    table's) until the path is at least ``SCENE.MIN_PATH`` long in the plane, then the box
-    with the sizes and clearances of our pick-and-place scene (``SCENE``,
+    table's) until the path is at least ``SCENE.MIN_PATH`` long in the plane and a box fits
+    across it, the box with the sizes and clearances of our pick-and-place scene (``SCENE``,
     :class:`~cvae_dmp.robot.envs.PickPlaceObstacleEnv`; drawn by
     :func:`~cvae_dmp.robot.envs.table.box_across`). The box is static, as the table is:
     PyBullet reports no contact between them, so every contact of the box is the arm's or
@@ -63,13 +63,16 @@ class PickAndPlaceObstacleTask(PickAndPlace):
             goal, cube = self._sample_goal(), self._sample_object()
             goal[2] = self.object_size / 2.0
             if np.linalg.norm(goal[:2] - cube[:2]) >= self.SCENE.MIN_PATH:
-                break
+                box = box_across(self.np_random, cube, goal, self.SCENE)
+                if box is not None:
+                    break
         else:
-            raise RuntimeError(f"no scene with a path of {self.SCENE.MIN_PATH} m in 1000 draws")
-        self.goal = goal
+            raise RuntimeError(
+                f"no scene with a path of {self.SCENE.MIN_PATH} m and a box across it in 1000 draws"
+            )
+        self.goal, self.box = goal, box
         self.sim.set_base_pose("target", goal, np.array([0.0, 0.0, 0.0, 1.0]))
         self.sim.set_base_pose("object", cube, np.array([0.0, 0.0, 0.0, 1.0]))
-        self.box = box_across(self.np_random, cube, goal, self.SCENE)
         self.obstacle = box_body(client, self.box[3:], self.box[:3], OBSTACLE_COLOUR)
 
     def touched(self) -> bool:

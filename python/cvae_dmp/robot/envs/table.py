@@ -33,6 +33,8 @@ import pybullet_data
 from gymnasium import spaces
 from pybullet_utils.bullet_client import BulletClient
 
+from cvae_dmp.robot.workspace import PANDA_HAND
+
 __all__ = [
     "ACTION_SCALE",
     "BLOCK_HALF",
@@ -56,6 +58,10 @@ __all__ = [
 
 #: The obstacle boxes' colour (RGBA).
 OBSTACLE_COLOUR = (0.5, 0.5, 0.9, 1.0)
+#: (m) How far the hand at either end of an obstacle scene's path stays from its box.
+HAND_CLEAR = 0.02
+#: Draws of an obstacle scene's box at most, until the hand at the path's ends clears it.
+BOX_DRAWS = 100
 
 TIMESTEP = 1.0 / 500.0
 N_SUBSTEPS = 20
@@ -542,29 +548,47 @@ def box_across(
     start: np.ndarray,
     end: np.ndarray,
     scene: ObstacleScene | type[ObstacleScene],
-) -> np.ndarray:
+) -> np.ndarray | None:
     """Centre and half extents (6,) of a box drawn across the straight path from ``start``
     to ``end`` (3,) with the sizes and clearances of ``scene``, an :class:`ObstacleScene`
-    or its class (``HALF_XY``, ``HEIGHT``, ``CLEAR``, ``START_CLEAR``, ``STANDING``)."""
+    or its class (``HALF_XY``, ``HEIGHT``, ``CLEAR``, ``START_CLEAR``, ``STANDING``), such
+    that the Panda hand pointing down (:data:`~cvae_dmp.robot.workspace.PANDA_HAND`) with
+    its end effector at either end of the path stays :data:`HAND_CLEAR` clear of it (a task
+    whose start or goal puts the hand in the box cannot be done without touching it); None
+    where :data:`BOX_DRAWS` draws find no such box."""
     length = float(np.linalg.norm(end[:2] - start[:2]))
-    half = np.append(rng.uniform(*scene.HALF_XY, size=2), 0.0)
-    half[2] = rng.uniform(*scene.HEIGHT) / 2.0
-    radius = float(np.hypot(half[0], half[1]))
-    low, high = scene.START_CLEAR + radius, length - scene.CLEAR - radius
-    centre = start + rng.uniform(low, max(low, high)) / length * (end - start)
-    centre[2] = half[2] if scene.STANDING else max(centre[2], half[2])
-    return np.concatenate([centre, half])
+    for _ in range(BOX_DRAWS):
+        half = np.append(rng.uniform(*scene.HALF_XY, size=2), 0.0)
+        half[2] = rng.uniform(*scene.HEIGHT) / 2.0
+        radius = float(np.hypot(half[0], half[1]))
+        low, high = scene.START_CLEAR + radius, length - scene.CLEAR - radius
+        centre = start + rng.uniform(low, max(low, high)) / length * (end - start)
+        centre[2] = half[2] if scene.STANDING else max(centre[2], half[2])
+        if not any(_hand_meets(point, centre, half) for point in (start, end)):
+            return np.concatenate([centre, half])
+    return None
+
+
+def _hand_meets(ee: np.ndarray, centre: np.ndarray, half: np.ndarray) -> bool:
+    """Whether the Panda hand with its end effector at ``ee`` (3,) comes within
+    :data:`HAND_CLEAR` of the box ``centre``, ``half`` (3,) each."""
+    for low, high in PANDA_HAND:
+        near = np.asarray(ee) + (np.asarray(low) + np.asarray(high)) / 2.0 - centre
+        if np.all(np.abs(near) < half + (np.asarray(high) - np.asarray(low)) / 2.0 + HAND_CLEAR):
+            return True
+    return False
 
 
 class ObstacleScene:
     """A static box across the straight path of the task, none of which its demonstrations
     saw (mixed in before the task's environment class).
 
-    Each reset draws the box after the task's cube and goal (redrawn until the straight
-    path, :meth:`_path`, is at least ``MIN_PATH`` long in the plane): half extents in the
-    plane in ``HALF_XY``, a height in ``HEIGHT`` (4-12 cm), its centre on the path, standing
-    on the table (``STANDING``) or where the path is, its footprint at least ``CLEAR`` from
-    the path's end and ``START_CLEAR`` from its start. The observation
+    Each reset draws the box with the task's cube and goal (redrawn until the straight
+    path, :meth:`_path`, is at least ``MIN_PATH`` long in the plane and a box fits across
+    it): half extents in the plane in ``HALF_XY``, a height in ``HEIGHT`` (4-12 cm), its
+    centre on the path, standing on the table (``STANDING``) or where the path is, its
+    footprint at least ``CLEAR`` from the path's end and ``START_CLEAR`` from its start, and
+    the hand at either end clear of it (:func:`box_across`). The observation
     gains ``"obstacle"`` (6,): the box's centre and half extents. ``info["collision"]``
     says whether the arm or the cube has touched the box since the reset (PyBullet's
     contact points).
@@ -590,12 +614,13 @@ class ObstacleScene:
             cube, goal = super()._sample_scene()
             start, end = self._path(cube, goal)
             if np.linalg.norm(end[:2] - start[:2]) >= self.MIN_PATH:
-                return cube, goal
-        raise RuntimeError(f"no scene with a path of {self.MIN_PATH} m in 1000 draws")
-
-    def _draw_box(self, cube: np.ndarray, goal: np.ndarray) -> np.ndarray:
-        """Centre and half extents (6,) of a box across the path, clear of its ends."""
-        return box_across(self.np_random, *self._path(cube, goal), self)
+                box = box_across(self.np_random, start, end, self)
+                if box is not None:
+                    self.box = box
+                    return cube, goal
+        raise RuntimeError(
+            f"no scene with a path of {self.MIN_PATH} m and a box across it in 1000 draws"
+        )
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         """The task's reset, then a new box across its path (see the class)."""
@@ -603,7 +628,6 @@ class ObstacleScene:
             self.sim.removeBody(self.obstacle)
             self.obstacle = None
         obs, info = super().reset(seed=seed, options=options)
-        self.box = self._draw_box(self.cube_position(), self.goal)
         self.obstacle = box_body(self.sim, self.box[3:], self.box[:3], OBSTACLE_COLOUR)
         self.collided = False
         return {**obs, "obstacle": self.box.astype(np.float32)}, {**info, "collision": False}
