@@ -70,7 +70,7 @@ from cvae_dmp.dynamics import DMPConfig, box_penetration, fit_weights, forcing, 
 from cvae_dmp.errors import DataError
 from cvae_dmp.model import CVAEDMP, Box, Trajectories
 from cvae_dmp.robot.tasks import WORLD, TaskSpec
-from cvae_dmp.robot.workspace import Part
+from cvae_dmp.robot.workspace import Part, meeting_box
 
 __all__ = [
     "AVOID_CLEARANCE",
@@ -170,13 +170,11 @@ def obstacle_boxes(entries: Entries, hand: Sequence[Part] = ()) -> list[Box]:
     if "obstacle" not in entries:
         return []
     box = np.asarray(entries["obstacle"], dtype=np.float64)
+    standing = box[2] - box[5] <= _ON_TABLE
     boxes = []
-    for low, high in hand or (((0.0, 0.0, 0.0), (0.0, 0.0, 0.0)),):
-        low, high = np.asarray(low, dtype=np.float64), np.asarray(high, dtype=np.float64)
-        centre = box[:3] - (low + high) / 2.0
-        half = box[3:] + (high - low) / 2.0
-        bottom = box[2] - box[5]
-        if bottom <= _ON_TABLE:  # down to far below the table
+    for part in hand or (((0.0, 0.0, 0.0), (0.0, 0.0, 0.0)),):
+        centre, half = meeting_box(part, box[:3], box[3:])
+        if standing:  # down to far below the table
             depth = centre[2] + _UNDERGROUND
             centre[2] += (half[2] - depth) / 2.0
             half[2] = (half[2] + depth) / 2.0
@@ -720,13 +718,14 @@ def _avoiding(
         )
         result = model.finetune(rows, avoid=boxes)
         clear[i] = clear[i] and bool(result.converged.all())
+        grown = _grown(boxes)
         for j, tuned in enumerate(result.trajectories.positions):
             if method == "straight-line-via":
                 tuned = _through(result.initial[j], tuned, boxes)
             if not np.array_equal(tuned, result.initial[j]):
                 tuned = _timed_as(tuned, result.initial[j])
                 # the re-timed samples lie on the tuned path, between its samples
-                depth = box_penetration(tuned[:, :3], *_grown(boxes)).max()
+                depth = box_penetration(tuned[:, :3], *grown).max()
                 clear[i] = clear[i] and depth <= model.config.finetune_tolerance
             strokes[j][i] = tuned
     return strokes, clear if any_boxes else None

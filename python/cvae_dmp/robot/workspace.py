@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["PANDA", "PANDA_HAND", "Workspace"]
+__all__ = ["PANDA", "PANDA_HAND", "Workspace", "meeting_box"]
 
 #: A box about the end effector: its lowest and its highest corner (m, world axes).
 Part = tuple[tuple[float, float, float], tuple[float, float, float]]
@@ -70,6 +70,15 @@ class Workspace:
         if distance > self.reach:
             point[:2] = base + (point[:2] - base) * (self.reach / distance)
         return point
+
+
+def meeting_box(part: Part, centre: np.ndarray, half: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Where the end effector puts a part of the hand in a box: the centre and half extents
+    (3,) of the places of the end effector at which ``part`` (its corners about the end
+    effector) overlaps the box ``centre``, ``half`` (3,) each: the box grown by the part,
+    moved against the part's offset."""
+    low, high = (np.asarray(corner, dtype=np.float64) for corner in part)
+    return np.asarray(centre) - (low + high) / 2.0, np.asarray(half) + (high - low) / 2.0
 
 
 #: The Panda hand pointing down, as PyBullet's bounding boxes of its links measure it about

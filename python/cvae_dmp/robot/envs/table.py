@@ -33,7 +33,7 @@ import pybullet_data
 from gymnasium import spaces
 from pybullet_utils.bullet_client import BulletClient
 
-from cvae_dmp.robot.workspace import PANDA_HAND
+from cvae_dmp.robot.workspace import PANDA_HAND, meeting_box
 
 __all__ = [
     "ACTION_SCALE",
@@ -572,9 +572,9 @@ def box_across(
 def _hand_meets(ee: np.ndarray, centre: np.ndarray, half: np.ndarray) -> bool:
     """Whether the Panda hand with its end effector at ``ee`` (3,) comes within
     :data:`HAND_CLEAR` of the box ``centre``, ``half`` (3,) each."""
-    for low, high in PANDA_HAND:
-        near = np.asarray(ee) + (np.asarray(low) + np.asarray(high)) / 2.0 - centre
-        if np.all(np.abs(near) < half + (np.asarray(high) - np.asarray(low)) / 2.0 + HAND_CLEAR):
+    for part in PANDA_HAND:
+        met, grown = meeting_box(part, centre, half)
+        if np.all(np.abs(np.asarray(ee) - met) < grown + HAND_CLEAR):
             return True
     return False
 
